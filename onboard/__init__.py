@@ -1,0 +1,1 @@
+"""The robot runtime: camera, ArUco detection, state, policy, safety, daemon, field logs."""
