@@ -12,6 +12,11 @@ Angular velocity is counter-clockwise positive (a left turn is positive), as on 
 
 from __future__ import annotations
 
+import json
+from dataclasses import dataclass, field
+
+from onboard.errors import ConfigError
+
 # --- units and rate -------------------------------------------------------------------------------
 UNIT_LENGTH_M = 0.85  # one track unit on the real track, m (the paper)
 CONTROL_RATE_HZ = 5.0  # policy steps per second
@@ -47,3 +52,129 @@ MAX_EPISODE_STEPS = 2000  # truncation in simulation
 DQN_ANGULAR_VELOCITIES = (0.2, -0.2)
 # TD3: normalised action a in [-1, 1] -> a * TD3_MAX_ANGULAR_VELOCITY rad/s.
 TD3_MAX_ANGULAR_VELOCITY = 0.4
+
+
+# --- the policy file's contract (ONNX metadata_props) ----------------------------------------------
+# A policy file states, as string key/value pairs, the contract it was trained under. The runtime
+# (onboard/policy.py) refuses a file whose observation contract differs from the one above, and takes
+# the action mapping and the speeds from the file, so a policy always drives as it was trained.
+
+CONTRACT_KEYS = (
+    "algorithm",  # "td3" | "dqn"
+    "obs_version",  # OBS_VERSION the policy reads
+    "marker_count",  # MARKER_COUNT
+    "pad_x",  # PAD_X, units
+    "pad_z",  # PAD_Z, units
+    "action_mapping",  # JSON: {"kind": "scale", "max_rad_s": 0.4} or {"kind": "table", "rad_s": [...]}
+    "linear_speed_units_s",  # forward speed during training, units/s
+    "control_rate_hz",  # policy steps per second during training
+    "unit_length_m",  # metres per track unit
+)
+TRAINING_KEYS = ("training_preset", "training_noise", "training_seed", "software_version")
+INPUT_NAME = "obs"  # float32 [batch, OBS_SIZE]
+OUTPUT_NAMES = {"td3": "action", "dqn": "q_values"}  # [batch, 1] in [-1, 1] / [batch, len(table)]
+ALGORITHMS = ("td3", "dqn", "pursuit")
+
+
+@dataclass(frozen=True)
+class PolicyContract:
+    """What a policy reads, what its output means and how fast it was trained to drive.
+
+    ``max_angular_velocity_rad_s`` scales a TD3 action in [-1, 1] (and bounds the pursuit baseline);
+    ``angular_velocities_rad_s`` maps a DQN action index to rad/s. ``metadata`` is the file's raw
+    metadata_props (training preset, noise, seed, software version and anything else it carries).
+    """
+
+    algorithm: str
+    linear_speed_units_s: float = LINEAR_SPEED_UNITS_S
+    control_rate_hz: float = CONTROL_RATE_HZ
+    unit_length_m: float = UNIT_LENGTH_M
+    max_angular_velocity_rad_s: float = TD3_MAX_ANGULAR_VELOCITY
+    angular_velocities_rad_s: tuple[float, ...] = DQN_ANGULAR_VELOCITIES
+    obs_version: int = OBS_VERSION
+    marker_count: int = MARKER_COUNT
+    pad_x: float = PAD_X
+    pad_z: float = PAD_Z
+    metadata: dict[str, str] = field(default_factory=dict, compare=False)
+
+    @property
+    def linear_speed_m_s(self) -> float:
+        return self.linear_speed_units_s * self.unit_length_m
+
+    @property
+    def action_mapping(self) -> dict:
+        if self.algorithm == "dqn":
+            return {"kind": "table", "rad_s": list(self.angular_velocities_rad_s)}
+        return {"kind": "scale", "max_rad_s": self.max_angular_velocity_rad_s}
+
+
+def encode_contract(contract: PolicyContract, **training) -> dict[str, str]:
+    """The metadata_props of a policy file: the contract's keys, then ``training`` (e.g. preset, seed).
+
+    Training values that are not strings are stored as JSON (``True`` -> ``"true"``).
+    """
+    props = {
+        "algorithm": contract.algorithm,
+        "obs_version": str(contract.obs_version),
+        "marker_count": str(contract.marker_count),
+        "pad_x": repr(float(contract.pad_x)),
+        "pad_z": repr(float(contract.pad_z)),
+        "action_mapping": json.dumps(contract.action_mapping),
+        "linear_speed_units_s": repr(float(contract.linear_speed_units_s)),
+        "control_rate_hz": repr(float(contract.control_rate_hz)),
+        "unit_length_m": repr(float(contract.unit_length_m)),
+    }
+    for key, value in training.items():
+        props[key] = value if isinstance(value, str) else json.dumps(value, sort_keys=True)
+    return props
+
+
+def parse_contract(metadata: dict[str, str], *, source: str = "policy") -> PolicyContract:
+    """Read and check a policy file's metadata against the contract this code speaks.
+
+    Raises ConfigError with one line naming the first problem: a missing key, an unknown algorithm,
+    another observation version, marker count or padding, or a malformed action mapping.
+    """
+    missing = [k for k in CONTRACT_KEYS if k not in metadata]
+    if missing:
+        raise ConfigError(f"{source}: metadata lacks the contract key(s) {', '.join(missing)}")
+
+    def number(key: str, kind=float):
+        try:
+            return kind(metadata[key])
+        except ValueError:
+            raise ConfigError(f"{source}: metadata {key}={metadata[key]!r} is not a valid number") from None
+
+    algorithm = metadata["algorithm"]
+    if algorithm not in OUTPUT_NAMES:
+        raise ConfigError(f"{source}: unknown algorithm {algorithm!r} (this runtime runs td3 or dqn)")
+    expected = {"obs_version": OBS_VERSION, "marker_count": MARKER_COUNT, "pad_x": PAD_X, "pad_z": PAD_Z}
+    for key, ours in expected.items():
+        theirs = number(key, type(ours))
+        if theirs != ours:
+            raise ConfigError(f"{source}: {key} is {theirs}, this runtime speaks {key} {ours}")
+    try:
+        mapping = json.loads(metadata["action_mapping"])
+        if algorithm == "td3":
+            if mapping["kind"] != "scale":
+                raise ValueError
+            max_w, table = float(mapping["max_rad_s"]), DQN_ANGULAR_VELOCITIES
+        else:
+            if mapping["kind"] != "table" or len(mapping["rad_s"]) < 2:
+                raise ValueError
+            max_w, table = TD3_MAX_ANGULAR_VELOCITY, tuple(float(w) for w in mapping["rad_s"])
+    except (ValueError, KeyError, TypeError):
+        raise ConfigError(
+            f"{source}: action_mapping {metadata['action_mapping']!r} is not a {algorithm} mapping"
+        ) from None
+    rates = {k: number(k) for k in ("linear_speed_units_s", "control_rate_hz", "unit_length_m")}
+    for key, value in rates.items():
+        if not value > 0:
+            raise ConfigError(f"{source}: {key} must be positive, got {value}")
+    return PolicyContract(
+        algorithm=algorithm,
+        max_angular_velocity_rad_s=max_w,
+        angular_velocities_rad_s=table,
+        metadata=dict(metadata),
+        **rates,
+    )
