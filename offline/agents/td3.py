@@ -1,0 +1,250 @@
+"""TD3 (Fujimoto et al. 2018): twin critics, target-policy smoothing, delayed actor and target updates.
+
+Read top to bottom: the hyperparameters and their two presets, the networks (the actor is the module
+that is exported to ONNX: raw observation (batch, 12) -> normalised action (batch, 1) in [-1, 1],
+mapped to a * TD3_MAX_ANGULAR_VELOCITY rad/s by the runtime), then the agent: acting with
+exploration noise, one gradient step, and its state for resuming.
+
+Optional CAPS regularisation (Mysore et al. 2021) adds to the actor loss a temporal term
+|pi(s) - pi(s')| and a spatial term |pi(s) - pi(s + N(0, sigma))|, which smooths the steering.
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from offline.agents.common import (
+    ObservationScaler,
+    ReplayBuffer,
+    RunConfig,
+    mirror_obs,
+    mirror_random_half,
+    mlp,
+    soft_update,
+)
+from onboard import contract as C
+
+
+@dataclass
+class TD3Config(RunConfig):
+    """The paper preset's values are the defaults (the paper and its original code)."""
+
+    actor_hidden: tuple[int, ...] = (64, 64, 32)
+    critic_hidden: tuple[int, ...] = (64, 64, 32)
+    actor_lr: float = 1e-4
+    critic_lr: float = 1e-3
+    batch_size: int = 32
+    gamma: float = 0.99
+    tau: float = 0.005  # soft target update rate
+    buffer_size: int = 20_000
+    policy_delay: int = 2  # critic steps per actor and target update
+    exploration_noise: float = 0.1  # std of N(0, .) added to the normalised action while training
+    policy_noise: float = 0.2  # std of the target-policy smoothing noise, drawn per sample
+    noise_clip: float = 0.5  # the smoothing noise is clipped to +/- this, per sample
+    gradient_steps_per_transition: float = 10.0
+    warmup_episodes: int = 100  # episodes of uniformly random actions before learning starts
+    caps_temporal: float = 0.0  # weight of |pi(s) - pi(s')| in the actor loss
+    caps_spatial: float = 0.0  # weight of |pi(s) - pi(s + noise)| in the actor loss
+    caps_sigma: float = 0.05  # std of the spatial CAPS observation noise, track units
+    grad_clip_norm: float = 0.0  # 0: no clipping
+
+
+PRESETS: dict[str, TD3Config] = {
+    "paper": TD3Config(),
+    "fast": TD3Config(
+        episodes=3000,
+        num_envs=64,
+        tracks="randomised",
+        obs_scaling=True,
+        mirror_symmetric=True,
+        mirror_augment=True,
+        reward_scale=0.1,
+        bootstrap_on_finish=True,
+        actor_lr=3e-4,
+        critic_lr=1e-3,
+        batch_size=256,
+        buffer_size=300_000,
+        exploration_noise=0.2,
+        gradient_steps_per_transition=0.25,
+        warmup_episodes=200,
+        caps_temporal=0.5,
+        caps_spatial=0.5,
+        grad_clip_norm=10.0,
+    ),
+}
+
+
+# --- networks -----------------------------------------------------------------------------------------
+class Actor(nn.Module):
+    """Raw observation (batch, 12) -> normalised action (batch, 1) in [-1, 1]. The exported module.
+
+    Mirror symmetric (option): pi(s) = (f(s) - f(mirror(s))) / 2, so the mirrored situation gets
+    exactly the opposite turn and the policy cannot prefer one side.
+    """
+
+    def __init__(self, hidden: tuple[int, ...], obs_scaling: bool, mirror_symmetric: bool):
+        super().__init__()
+        self.scaler = ObservationScaler(obs_scaling)
+        self.net = mlp([C.OBS_SIZE, *hidden, 1])
+        self.mirror_symmetric = mirror_symmetric
+
+    def _half(self, obs: torch.Tensor) -> torch.Tensor:
+        return torch.tanh(self.net(self.scaler(obs)))
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        if self.mirror_symmetric:
+            return 0.5 * (self._half(obs) - self._half(mirror_obs(obs)))
+        return self._half(obs)
+
+
+class Critic(nn.Module):
+    """(observation (batch, 12), normalised action (batch, 1)) -> Q (batch,)."""
+
+    def __init__(self, hidden: tuple[int, ...], obs_scaling: bool):
+        super().__init__()
+        self.scaler = ObservationScaler(obs_scaling)
+        self.net = mlp([C.OBS_SIZE + 1, *hidden, 1])
+
+    def forward(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        return self.net(torch.cat([self.scaler(obs), action], dim=1)).squeeze(1)
+
+
+def build_policy(config: TD3Config) -> Actor:
+    return Actor(tuple(config.actor_hidden), config.obs_scaling, config.mirror_symmetric)
+
+
+def angular_velocity(actions: np.ndarray) -> np.ndarray:
+    """Normalised actions (N,) in [-1, 1] -> angular velocity, rad/s (the contract's mapping)."""
+    return np.asarray(actions, dtype=np.float64) * C.TD3_MAX_ANGULAR_VELOCITY
+
+
+# --- the agent ----------------------------------------------------------------------------------------
+@dataclass
+class TD3Agent:
+    config: TD3Config
+    seed: int = 0
+    gradient_steps: int = 0
+    transitions: int = 0
+    rng: np.random.Generator = field(init=False)
+
+    def __post_init__(self):
+        cfg = self.config
+        torch.manual_seed(self.seed)
+        self.rng = np.random.default_rng(self.seed)
+        self.actor = build_policy(cfg)
+        self.critic1 = Critic(tuple(cfg.critic_hidden), cfg.obs_scaling)
+        self.critic2 = Critic(tuple(cfg.critic_hidden), cfg.obs_scaling)
+        self.actor_target = copy.deepcopy(self.actor)
+        self.critic1_target = copy.deepcopy(self.critic1)
+        self.critic2_target = copy.deepcopy(self.critic2)
+        self.actor_optimizer = torch.optim.Adam(self.actor.parameters(), lr=cfg.actor_lr)
+        self.critic_optimizer = torch.optim.Adam(
+            [*self.critic1.parameters(), *self.critic2.parameters()], lr=cfg.critic_lr
+        )
+        self.buffer = ReplayBuffer(cfg.buffer_size, (1,), np.float32, self.rng)
+
+    @property
+    def policy(self) -> Actor:
+        return self.actor
+
+    def learning(self, episodes_done: int) -> bool:
+        """Learning (and the policy's own actions) start after the warm-up episodes."""
+        return episodes_done >= self.config.warmup_episodes and self.buffer.size >= self.config.batch_size
+
+    def act(self, obs: np.ndarray, *, explore: bool, episodes_done: int = 0) -> np.ndarray:
+        """Normalised actions (N,) for observations (N, 12): random in warm-up, policy + noise when
+        exploring, the plain policy otherwise."""
+        n = len(obs)
+        if explore and episodes_done < self.config.warmup_episodes:
+            return self.rng.uniform(-1.0, 1.0, size=n).astype(np.float32)
+        with torch.no_grad():
+            action = self.actor(torch.as_tensor(obs, dtype=torch.float32)).squeeze(1).numpy()
+        if explore:
+            action = action + self.rng.normal(0.0, self.config.exploration_noise, size=n)
+        return np.clip(action, -1.0, 1.0).astype(np.float32)
+
+    def observe(self, obs, actions, rewards, next_obs, terminals) -> None:
+        self.buffer.add(obs, np.asarray(actions).reshape(-1, 1), rewards, next_obs, terminals)
+        self.transitions += len(obs)
+
+    def _sample(self) -> dict[str, torch.Tensor]:
+        batch = self.buffer.sample(self.config.batch_size)
+        if self.config.mirror_augment:  # mirror a random half: obs' x negated, the turn negated
+            flip = mirror_random_half(batch, self.rng)
+            batch["actions"] = torch.where(flip.unsqueeze(1), -batch["actions"], batch["actions"])
+        return batch
+
+    def update(self) -> dict[str, float]:
+        """One critic gradient step; every policy_delay-th step also the actor and the targets."""
+        cfg = self.config
+        b = self._sample()
+        with torch.no_grad():
+            # Target-policy smoothing: clipped noise drawn independently for every sample.
+            noise = (torch.randn_like(b["actions"]) * cfg.policy_noise).clamp(-cfg.noise_clip, cfg.noise_clip)
+            next_actions = (self.actor_target(b["next_obs"]) + noise).clamp(-1.0, 1.0)
+            next_q1 = self.critic1_target(b["next_obs"], next_actions)
+            next_q = torch.min(next_q1, self.critic2_target(b["next_obs"], next_actions))
+            target_q = b["rewards"] * cfg.reward_scale + cfg.gamma * (1.0 - b["terminals"]) * next_q
+        q1 = self.critic1(b["obs"], b["actions"])
+        q2 = self.critic2(b["obs"], b["actions"])
+        critic_loss = F.mse_loss(q1, target_q) + F.mse_loss(q2, target_q)
+        self.critic_optimizer.zero_grad()
+        critic_loss.backward()
+        if cfg.grad_clip_norm > 0:
+            critic_parameters = [*self.critic1.parameters(), *self.critic2.parameters()]
+            nn.utils.clip_grad_norm_(critic_parameters, cfg.grad_clip_norm)
+        self.critic_optimizer.step()
+        self.gradient_steps += 1
+        stats = {"critic_loss": critic_loss.item(), "q": q1.mean().item()}
+
+        if self.gradient_steps % cfg.policy_delay == 0:
+            action = self.actor(b["obs"])
+            actor_loss = -self.critic1(b["obs"], action).mean()
+            if cfg.caps_temporal > 0:
+                next_action = self.actor(b["next_obs"])
+                actor_loss = actor_loss + cfg.caps_temporal * (action - next_action).abs().mean()
+            if cfg.caps_spatial > 0:
+                nearby = b["obs"] + cfg.caps_sigma * torch.randn_like(b["obs"])
+                actor_loss = actor_loss + cfg.caps_spatial * (action - self.actor(nearby)).abs().mean()
+            self.actor_optimizer.zero_grad()
+            actor_loss.backward()
+            if cfg.grad_clip_norm > 0:
+                nn.utils.clip_grad_norm_(self.actor.parameters(), cfg.grad_clip_norm)
+            self.actor_optimizer.step()
+            soft_update(self.actor_target, self.actor, cfg.tau)
+            soft_update(self.critic1_target, self.critic1, cfg.tau)
+            soft_update(self.critic2_target, self.critic2, cfg.tau)
+            stats["actor_loss"] = actor_loss.item()
+        return stats
+
+    # --- resuming -------------------------------------------------------------------------------------
+    def state_dict(self) -> dict:
+        return {
+            "actor": self.actor.state_dict(),
+            "critic1": self.critic1.state_dict(),
+            "critic2": self.critic2.state_dict(),
+            "actor_target": self.actor_target.state_dict(),
+            "critic1_target": self.critic1_target.state_dict(),
+            "critic2_target": self.critic2_target.state_dict(),
+            "actor_optimizer": self.actor_optimizer.state_dict(),
+            "critic_optimizer": self.critic_optimizer.state_dict(),
+            "gradient_steps": self.gradient_steps,
+            "transitions": self.transitions,
+            "numpy_rng": self.rng.bit_generator.state,
+            "torch_rng": torch.get_rng_state(),
+        }
+
+    def load_state_dict(self, state: dict) -> None:
+        for name in ("actor", "critic1", "critic2", "actor_target", "critic1_target", "critic2_target",
+                     "actor_optimizer", "critic_optimizer"):
+            getattr(self, name).load_state_dict(state[name])
+        self.gradient_steps = int(state["gradient_steps"])
+        self.transitions = int(state["transitions"])
+        self.rng.bit_generator.state = state["numpy_rng"]
+        torch.set_rng_state(state["torch_rng"])
