@@ -114,8 +114,9 @@ def export_module(module, out: str | Path, contract: C.PolicyContract, training:
     os.close(fd)
     tmp = Path(tmp_name)
     try:
-        with warnings.catch_warnings():  # the TorchScript exporter warns: dynamo would need onnxscript
+        with warnings.catch_warnings():  # TorchScript exporter notices (dynamo would need onnxscript)
             warnings.simplefilter("ignore", DeprecationWarning)
+            warnings.simplefilter("ignore", torch.jit.TracerWarning)  # constants: the comparison below checks
             torch.onnx.export(
                 module, (torch.from_numpy(obs[:1]),), str(tmp),
                 input_names=[C.INPUT_NAME], output_names=[output_name],
