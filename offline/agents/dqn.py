@@ -190,7 +190,6 @@ class DQNAgent:
             "gradient_steps": self.gradient_steps,
             "transitions": self.transitions,
             "numpy_rng": self.rng.bit_generator.state,
-            "torch_rng": torch.get_rng_state(),
         }
 
     def load_state_dict(self, state: dict) -> None:
@@ -199,4 +198,3 @@ class DQNAgent:
         self.gradient_steps = int(state["gradient_steps"])
         self.transitions = int(state["transitions"])
         self.rng.bit_generator.state = state["numpy_rng"]
-        torch.set_rng_state(state["torch_rng"])

@@ -137,6 +137,7 @@ class TD3Agent:
         cfg = self.config
         torch.manual_seed(self.seed)
         self.rng = np.random.default_rng(self.seed)
+        self.torch_rng = torch.Generator().manual_seed(self.seed)  # the smoothing and CAPS noise
         self.actor = build_policy(cfg)
         self.critic1 = Critic(tuple(cfg.critic_hidden), cfg.obs_scaling)
         self.critic2 = Critic(tuple(cfg.critic_hidden), cfg.obs_scaling)
@@ -180,13 +181,16 @@ class TD3Agent:
             batch["actions"] = torch.where(flip.unsqueeze(1), -batch["actions"], batch["actions"])
         return batch
 
+    def _randn(self, like: torch.Tensor) -> torch.Tensor:
+        return torch.randn(like.shape, generator=self.torch_rng)
+
     def update(self) -> dict[str, float]:
         """One critic gradient step; every policy_delay-th step also the actor and the targets."""
         cfg = self.config
         b = self._sample()
         with torch.no_grad():
             # Target-policy smoothing: clipped noise drawn independently for every sample.
-            noise = (torch.randn_like(b["actions"]) * cfg.policy_noise).clamp(-cfg.noise_clip, cfg.noise_clip)
+            noise = (self._randn(b["actions"]) * cfg.policy_noise).clamp(-cfg.noise_clip, cfg.noise_clip)
             next_actions = (self.actor_target(b["next_obs"]) + noise).clamp(-1.0, 1.0)
             next_q1 = self.critic1_target(b["next_obs"], next_actions)
             next_q = torch.min(next_q1, self.critic2_target(b["next_obs"], next_actions))
@@ -210,7 +214,7 @@ class TD3Agent:
                 next_action = self.actor(b["next_obs"])
                 actor_loss = actor_loss + cfg.caps_temporal * (action - next_action).abs().mean()
             if cfg.caps_spatial > 0:
-                nearby = b["obs"] + cfg.caps_sigma * torch.randn_like(b["obs"])
+                nearby = b["obs"] + cfg.caps_sigma * self._randn(b["obs"])
                 actor_loss = actor_loss + cfg.caps_spatial * (action - self.actor(nearby)).abs().mean()
             self.actor_optimizer.zero_grad()
             actor_loss.backward()
@@ -237,7 +241,7 @@ class TD3Agent:
             "gradient_steps": self.gradient_steps,
             "transitions": self.transitions,
             "numpy_rng": self.rng.bit_generator.state,
-            "torch_rng": torch.get_rng_state(),
+            "torch_rng": self.torch_rng.get_state(),
         }
 
     def load_state_dict(self, state: dict) -> None:
@@ -247,4 +251,4 @@ class TD3Agent:
         self.gradient_steps = int(state["gradient_steps"])
         self.transitions = int(state["transitions"])
         self.rng.bit_generator.state = state["numpy_rng"]
-        torch.set_rng_state(state["torch_rng"])
+        self.torch_rng.set_state(state["torch_rng"])

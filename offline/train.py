@@ -1,0 +1,271 @@
+"""`racer train`: train a DQN or TD3 policy in the batched simulator.
+
+    racer train --algo {td3,dqn} [--noise] [--preset {fast,paper}] [--episodes N] [--seed S] --out DIR
+                [--resume]
+
+The loop: every robot of the batch acts (exploring), the simulator steps all of them, each transition
+goes into the replay buffer, and the agent takes `gradient_steps_per_transition` gradient steps per
+collected transition. Finished episodes (the simulator resets those robots by itself) become rows of
+DIR/rewards.csv. Every 500 episodes and at the end the run is saved: DIR/checkpoint.pt (see
+offline/agents/__init__.py for the format), DIR/replay.npz (the replay buffer, for --resume),
+DIR/rewards.csv and DIR/rewards.png. --resume continues from DIR's checkpoint with the same settings;
+robots start fresh episodes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import os
+import sys
+import time
+from dataclasses import asdict, replace
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from offline.agents import AGENT_CLASSES, ALGORITHMS, PRESETS_BY_ALGO, read_checkpoint
+from onboard.errors import ConfigError
+
+CHECKPOINT_EVERY_EPISODES = 500
+CSV_FIELDS = ("episode", "reward", "steps", "progress", "finished", "segments")
+
+
+# --- training tracks (domain randomisation) -----------------------------------------------------------
+def random_track_specs(rng: np.random.Generator, count: int) -> list[str]:
+    """Two-segment tracks unlike the paper's: radii 4..16, turns up to 150 degrees, 10..20 pairs."""
+    specs = []
+    for _ in range(count):
+        parts = []
+        for _ in range(2):
+            angle = int(rng.choice([-1, 1]) * rng.integers(0, 11) * 15)
+            radius = float(np.round(rng.uniform(4.0, 16.0), 1))
+            pairs = int(rng.integers(10, 21))
+            parts.append(f"{angle}@{radius:g}x{pairs}" if angle else f"0x{pairs}")
+        specs.append(",".join(parts))
+    return specs
+
+
+def make_training_sims(config, noise: bool, seed: int) -> list:
+    """The simulators of a run: (BatchSim, group name) pairs whose robots together are config.num_envs.
+
+    "paper": one simulator of the paper's training (two random paper segments per episode).
+    "randomised": half the robots on the paper's tracks, the rest split over groups that change one or
+    two things at a time: other radii / angles / pair counts, narrower and wider tracks, the D435's
+    narrower field of view, and detection noise with dropout. `noise` turns on track noise (marker
+    positions and angles) everywhere.
+    """
+    from offline.sim import BatchSim
+
+    common = dict(track_noise=noise, max_steps=config.max_steps, autoreset=True)
+    if config.tracks == "paper":
+        return [(BatchSim(config.num_envs, camera=config.camera, seed=seed, **common), "paper")]
+    if config.tracks != "randomised":
+        raise ConfigError(f"unknown training track set-up {config.tracks!r} (expected paper or randomised)")
+    rng = np.random.default_rng(seed)
+    n = config.num_envs
+    groups = [
+        ("paper", n // 2, dict(camera=config.camera)),
+        ("other-geometry", n // 8, dict(tracks=random_track_specs(rng, 400))),
+        ("narrow-wide", n // 8, dict(tracks=random_track_specs(rng, 400), width=1.5)),
+        ("d435", n // 8, dict(camera="d435")),
+    ]
+    groups.append(("detection-noise", n - sum(count for _, count, _ in groups), dict(camera="noisy")))
+    sims = []
+    for i, (name, count, options) in enumerate(groups):
+        if count > 0:
+            sims.append((BatchSim(count, seed=seed + 1000 * i, **common, **options), name))
+    return sims
+
+
+# --- checkpoints --------------------------------------------------------------------------------------
+def save_training_state(out: Path, *, algo, preset, noise, seed, config, agent, episode_log, total_env_steps):
+    """DIR/checkpoint.pt and DIR/replay.npz, each written to a temporary file first, then renamed."""
+    from offline.export import software_version
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    checkpoint = {
+        "algo": algo,
+        "preset": preset,
+        "noise": bool(noise),
+        "seed": int(seed),
+        "episodes": len(episode_log),
+        "config": asdict(config),
+        "policy_state": agent.policy.state_dict(),
+        "agent_state": agent.state_dict(),
+        "episode_log": list(episode_log),
+        "total_env_steps": int(total_env_steps),
+        "software_version": software_version(),
+    }
+    torch.save(checkpoint, out / "checkpoint.pt.tmp")
+    os.replace(out / "checkpoint.pt.tmp", out / "checkpoint.pt")
+    agent.buffer.save(out / "replay.tmp.npz")
+    os.replace(out / "replay.tmp.npz", out / "replay.npz")
+
+
+def load_training_state(out: Path, agent) -> dict:
+    """Restore `agent` (and its replay buffer when DIR/replay.npz exists); returns the checkpoint dict."""
+    checkpoint = read_checkpoint(Path(out) / "checkpoint.pt")
+    agent.load_state_dict(checkpoint["agent_state"])
+    if (Path(out) / "replay.npz").is_file():
+        agent.buffer.load(Path(out) / "replay.npz")
+    return checkpoint
+
+
+def write_rewards(out: Path, episode_log: list[dict]) -> None:
+    """DIR/rewards.csv (one row per episode) and DIR/rewards.png (reward per episode, as the paper)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    with open(Path(out) / "rewards.csv", "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=CSV_FIELDS)
+        writer.writeheader()
+        writer.writerows(episode_log)
+    rewards = np.array([row["reward"] for row in episode_log], dtype=float)
+    finished = np.array([row["finished"] for row in episode_log], dtype=float)
+    window = max(1, min(100, len(rewards)))
+    kernel = np.ones(window) / window
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    episodes = np.arange(1, len(rewards) + 1)
+    ax.plot(episodes, rewards, color="tab:blue", alpha=0.25, linewidth=0.6, label="episode reward")
+    if len(rewards):
+        ax.plot(episodes[window - 1:], np.convolve(rewards, kernel, "valid"), color="tab:blue",
+                label=f"mean of {window}")
+    ax.set_xlabel("episode")
+    ax.set_ylabel("reward")
+    twin = ax.twinx()
+    if len(finished):
+        twin.plot(episodes[window - 1:], 100 * np.convolve(finished, kernel, "valid"), color="tab:green",
+                  label=f"finish % (mean of {window})")
+    twin.set_ylabel("finish %")
+    twin.set_ylim(0, 100)
+    lines = ax.get_legend_handles_labels()[0] + twin.get_legend_handles_labels()[0]
+    ax.legend(lines, [line.get_label() for line in lines], loc="upper left", fontsize=8)
+    ax.set_title(f"Training rewards ({len(rewards)} episodes)")
+    fig.tight_layout()
+    fig.savefig(Path(out) / "rewards.png", dpi=100)
+    plt.close(fig)
+
+
+# --- the training loop --------------------------------------------------------------------------------
+def train(algo: str, *, preset: str = "fast", noise: bool = False, episodes: int | None = None,
+          seed: int = 0, out: str | Path, resume: bool = False, progress: bool = True) -> dict:
+    """Train until `episodes` episodes have finished; returns the last checkpoint dict."""
+    from tqdm import tqdm
+
+    out = Path(out)
+    config = PRESETS_BY_ALGO[algo][preset]
+    config = replace(config, seed=seed, episodes=episodes or config.episodes)
+    torch.set_num_threads(config.torch_threads)
+    agent = AGENT_CLASSES[algo](config, seed=seed)
+    episode_log: list[dict] = []
+    total_env_steps = 0
+    if resume:
+        if not (out / "checkpoint.pt").is_file():
+            raise ConfigError(f"--resume: no checkpoint in {out}")
+        previous = load_training_state(out, agent)
+        wanted = {"algo": algo, "preset": preset, "noise": noise, "seed": seed}
+        differs = [f"{k} {previous[k]!r} (asked {v!r})" for k, v in wanted.items() if previous[k] != v]
+        if differs:
+            raise ConfigError(f"--resume: {out} was trained with other settings: {', '.join(differs)}")
+        episode_log, total_env_steps = list(previous["episode_log"]), int(previous["total_env_steps"])
+    elif (out / "checkpoint.pt").exists():
+        raise ConfigError(f"{out} already holds a checkpoint: pass --resume to continue it, or another --out")
+    out.mkdir(parents=True, exist_ok=True)
+
+    angular_velocity = ALGORITHMS[algo].angular_velocity
+    # A resumed run must not replay the same episodes: derive the simulators' seed from the progress.
+    sims = make_training_sims(config, noise, seed=seed * 7919 + len(episode_log))
+    observations = [sim.reset() for sim, _ in sims]
+    sizes = [len(o) for o in observations]
+    update_credit = 0.0
+    next_checkpoint = (len(episode_log) // CHECKPOINT_EVERY_EPISODES + 1) * CHECKPOINT_EVERY_EPISODES
+
+    def save():
+        save_training_state(out, algo=algo, preset=preset, noise=noise, seed=seed, config=config, agent=agent,
+                            episode_log=episode_log, total_env_steps=total_env_steps)
+        write_rewards(out, episode_log)
+
+    bar = tqdm(total=config.episodes, initial=min(len(episode_log), config.episodes), unit="ep",
+               disable=not progress, file=sys.stderr, dynamic_ncols=True)
+    started, steps_at_start = time.monotonic(), total_env_steps
+    while len(episode_log) < config.episodes:
+        obs = np.concatenate(observations)
+        actions = agent.act(obs, explore=True, episodes_done=len(episode_log))
+        split_actions = np.split(actions, np.cumsum(sizes)[:-1])
+        for g, (sim, _) in enumerate(sims):
+            next_obs, rewards, terminated, truncated, info = sim.step(angular_velocity(split_actions[g]))
+            done = terminated | truncated
+            final_obs = np.where(done[:, None], info["final_obs"], next_obs)
+            terminal = terminated & ~(config.bootstrap_on_finish & info["finished"])
+            agent.observe(observations[g], split_actions[g], rewards, final_obs, terminal.astype(np.float32))
+            observations[g] = next_obs
+            for i in np.flatnonzero(done):
+                episode_log.append({
+                    "episode": len(episode_log) + 1,
+                    "reward": round(float(info["episode_reward"][i]), 3),
+                    "steps": int(info["episode_steps"][i]),
+                    "progress": round(float(info["progress"][i]), 4),
+                    "finished": int(info["finished"][i]),
+                    "segments": str(info["track"][i]) if "track" in info else "",
+                })
+        total_env_steps += len(obs)
+        if agent.learning(len(episode_log)):
+            update_credit += config.gradient_steps_per_transition * len(obs)
+            while update_credit >= 1.0:
+                agent.update()
+                update_credit -= 1.0
+        bar.n = min(len(episode_log), config.episodes)
+        recent = episode_log[-100:]
+        if recent:
+            bar.set_postfix(
+                steps_s=f"{(total_env_steps - steps_at_start) / max(time.monotonic() - started, 1e-9):.0f}",
+                reward=f"{np.mean([r['reward'] for r in recent]):.0f}",
+                finish=f"{100 * np.mean([r['finished'] for r in recent]):.0f}%",
+                refresh=False,
+            )
+        bar.refresh()
+        if len(episode_log) >= next_checkpoint:
+            save()
+            next_checkpoint += CHECKPOINT_EVERY_EPISODES
+    bar.close()
+    save()
+    return read_checkpoint(out / "checkpoint.pt")
+
+
+# --- the command --------------------------------------------------------------------------------------
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive whole number, got {text!r}") from None
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"expected a positive whole number, got {text!r}")
+    return value
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--algo", required=True, choices=sorted(ALGORITHMS), help="the learning algorithm")
+    parser.add_argument("--noise", action="store_true", help="train on noisy tracks (markers displaced)")
+    parser.add_argument("--preset", default="fast", choices=["fast", "paper"],
+                        help="hyperparameters: fast (default, vectorised, randomised) or the paper's")
+    parser.add_argument("--episodes", type=_positive_int, default=None,
+                        help="episodes to train (default: the preset's)")
+    parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    parser.add_argument("--out", required=True, help="output directory: checkpoint, replay, rewards")
+    parser.add_argument("--resume", action="store_true", help="continue the run saved in --out")
+
+
+def run(args: argparse.Namespace) -> int:
+    checkpoint = train(args.algo, preset=args.preset, noise=args.noise, episodes=args.episodes,
+                       seed=args.seed, out=args.out, resume=args.resume)
+    log = checkpoint["episode_log"][-100:]
+    print(f"trained {checkpoint['algo']} ({checkpoint['preset']}, noise={checkpoint['noise']}) for "
+          f"{checkpoint['episodes']} episodes, {checkpoint['total_env_steps']} env steps; last 100 episodes: "
+          f"mean reward {np.mean([r['reward'] for r in log]):.1f}, "
+          f"finish {100 * np.mean([r['finished'] for r in log]):.0f} %; saved in {args.out}")
+    return 0
