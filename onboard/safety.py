@@ -1,0 +1,175 @@
+"""Safety: a small pure state machine the daemon evaluates every cycle, before any motion.
+
+Three modes. ``disarmed``: waiting for the operator (Kobuki button B0, or ``--autostart`` for the
+first run). ``armed``: the base may move. ``stopped``: a stop condition fired; the base is held at
+zero until B0 re-arms it. B1 disarms at any time. Every stop carries one reason, which the daemon
+logs.
+
+The stop conditions, checked in this order so the reported reason is the most urgent one:
+
+=================  =====================================================================
+reason             condition
+=================  =====================================================================
+``policy_error``   the policy raised or returned a non-finite angular velocity
+``link_lost``      the Kobuki link is not alive (no valid feedback packet lately)
+``bumper``         a bumper is pressed
+``cliff``          a cliff sensor fires
+``wheel_drop``     a wheel is dropped (the robot was lifted or fell)
+``camera_lost``    the camera reports it is lost
+``stale_frame``    no frame, or the newest frame is older than two control periods
+``finish``         the finish marker (id 0) is detected: a finished run
+``proximity``      the nearest detected marker is <= 0.5 units away (a crash in simulation)
+``no_pair``        the 10th consecutive cycle without a marker pair (the simulator's watchdog)
+=================  =====================================================================
+
+Besides those, ``disarmed`` (B1) and any reason the daemon itself requests with :func:`request_stop`
+(``shutdown`` on SIGTERM/SIGINT, ``max_cycles``).
+
+Pure: :func:`evaluate` maps (previous state, this cycle's inputs) to a new state and a verdict and
+touches nothing, so every transition is testable without a robot.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+from onboard import contract as C
+
+DISARMED, ARMED, STOPPED = "disarmed", "armed", "stopped"
+
+BUTTON_ARM = 0x01  # B0
+BUTTON_DISARM = 0x02  # B1
+
+# Reasons, most urgent first (see the module docstring).
+HAZARD_REASONS = (
+    "policy_error",
+    "link_lost",
+    "bumper",
+    "cliff",
+    "wheel_drop",
+    "camera_lost",
+    "stale_frame",
+    "finish",
+    "proximity",
+    "no_pair",
+)
+
+
+@dataclass(frozen=True)
+class SafetyLimits:
+    """Thresholds; the defaults are the contract's (onboard/contract.py)."""
+
+    period_s: float = 1.0 / C.CONTROL_RATE_HZ
+    max_frame_age_periods: float = 2.0  # a frame older than this many periods is no observation
+    crash_distance_units: float = C.CRASH_DISTANCE_UNITS
+    pair_watchdog_steps: int = C.PAIR_WATCHDOG_STEPS
+
+    @property
+    def max_frame_age_s(self) -> float:
+        return self.max_frame_age_periods * self.period_s
+
+
+@dataclass(frozen=True)
+class SafetyInputs:
+    """What one cycle observed. Sensor masks are the Kobuki's raw bit fields (0 = nothing)."""
+
+    has_pair: bool
+    finish_seen: bool
+    nearest_distance_units: float  # inf when no marker is detected
+    frame_age_s: float | None  # None: no frame at all
+    camera_lost: bool
+    link_alive: bool
+    bumper: int = 0
+    cliff: int = 0
+    wheel_drop: int = 0
+    buttons: int = 0  # currently pressed buttons (B0 0x01, B1 0x02, B2 0x04)
+    policy_error: str | None = None
+
+
+@dataclass(frozen=True)
+class SafetyState:
+    mode: str = DISARMED
+    cycles_without_pair: int = 0  # consecutive armed cycles without a pair
+    reason: str | None = None  # why the last stop happened (None before the first stop)
+    detail: str | None = None  # e.g. the policy's error message, the frame age
+    buttons: int = 0  # the button mask of the previous cycle, for press edges
+    arm_requested: bool = False  # --autostart: arm on the first evaluation
+
+
+@dataclass(frozen=True)
+class Verdict:
+    state: SafetyState
+    move: bool  # the base may be sent this cycle's velocity
+    armed_now: bool = False  # this cycle armed the base (a new run starts)
+    stopped_now: str | None = None  # this cycle's stop reason (a run ends)
+
+
+def initial_state(autostart: bool = False) -> SafetyState:
+    return SafetyState(arm_requested=autostart)
+
+
+def hazard(inputs: SafetyInputs, cycles_without_pair: int, limits: SafetyLimits) -> tuple[str, str] | None:
+    """The most urgent stop condition of this cycle as (reason, detail), or None."""
+    if inputs.policy_error is not None:
+        return "policy_error", inputs.policy_error
+    if not inputs.link_alive:
+        return "link_lost", "no valid Kobuki feedback"
+    if inputs.bumper:
+        return "bumper", f"mask 0x{inputs.bumper:02x}"
+    if inputs.cliff:
+        return "cliff", f"mask 0x{inputs.cliff:02x}"
+    if inputs.wheel_drop:
+        return "wheel_drop", f"mask 0x{inputs.wheel_drop:02x}"
+    if inputs.camera_lost:
+        return "camera_lost", "the camera reports lost"
+    if inputs.frame_age_s is None:
+        return "stale_frame", "no frame"
+    if not inputs.frame_age_s <= limits.max_frame_age_s:  # also catches NaN
+        return "stale_frame", f"frame {inputs.frame_age_s:.3f} s old"
+    if inputs.finish_seen:
+        return "finish", "finish marker seen"
+    if inputs.nearest_distance_units <= limits.crash_distance_units:
+        return "proximity", f"marker {inputs.nearest_distance_units:.2f} units away"
+    if cycles_without_pair >= limits.pair_watchdog_steps:
+        return "no_pair", f"{cycles_without_pair} cycles without a marker pair"
+    return None
+
+
+def evaluate(state: SafetyState, inputs: SafetyInputs, limits: SafetyLimits = SafetyLimits()) -> Verdict:
+    """One cycle: buttons first (B1 disarms, B0 or a pending autostart arms), then the stop conditions."""
+    pressed = inputs.buttons & ~state.buttons  # press edges since the previous cycle
+    state = replace(state, buttons=inputs.buttons)
+    was_armed = state.mode == ARMED
+
+    if pressed & BUTTON_DISARM:
+        state = replace(state, mode=DISARMED, arm_requested=False)
+        if was_armed:
+            state = replace(state, reason="disarmed", detail="button B1")
+            return Verdict(state, move=False, stopped_now="disarmed")
+        return Verdict(state, move=False)
+
+    armed_now = False
+    if state.mode != ARMED and (pressed & BUTTON_ARM or state.arm_requested):
+        state = replace(state, mode=ARMED, arm_requested=False, cycles_without_pair=0)
+        armed_now = True
+    if state.mode != ARMED:
+        return Verdict(state, move=False)
+
+    without_pair = 0 if inputs.has_pair else state.cycles_without_pair + 1
+    state = replace(state, cycles_without_pair=without_pair)
+    found = hazard(inputs, without_pair, limits)
+    if found is None:
+        return Verdict(state, move=True, armed_now=armed_now)
+    reason, detail = found
+    state = replace(state, mode=STOPPED, reason=reason, detail=detail)
+    return Verdict(state, move=False, armed_now=armed_now, stopped_now=reason)
+
+
+def request_stop(state: SafetyState, reason: str, detail: str | None = None) -> Verdict:
+    """A stop the daemon asks for itself (``shutdown``, ``max_cycles``); reported only when armed."""
+    was_armed = state.mode == ARMED
+    state = replace(state, mode=STOPPED if was_armed else state.mode, arm_requested=False)
+    if not was_armed:
+        return Verdict(state, move=False)
+    state = replace(state, reason=reason, detail=detail)
+    return Verdict(state, move=False, stopped_now=reason)

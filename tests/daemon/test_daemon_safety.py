@@ -1,0 +1,121 @@
+"""The safety state machine (onboard/safety.py): arming, every stop reason, holding, re-arming."""
+
+import math
+from dataclasses import replace
+
+import pytest
+
+from onboard import contract as C
+from onboard import safety as S
+
+CLEAR = S.SafetyInputs(
+    has_pair=True,
+    finish_seen=False,
+    nearest_distance_units=2.0,
+    frame_age_s=0.03,
+    camera_lost=False,
+    link_alive=True,
+)
+
+
+def armed() -> S.SafetyState:
+    return S.evaluate(S.initial_state(autostart=True), CLEAR).state
+
+
+def test_disarmed_until_b0_is_pressed_then_moves():
+    state = S.initial_state()
+    for _ in range(3):
+        verdict = S.evaluate(state, CLEAR)
+        assert not verdict.move and verdict.state.mode == S.DISARMED
+        state = verdict.state
+    verdict = S.evaluate(state, replace(CLEAR, buttons=S.BUTTON_ARM))
+    assert verdict.move and verdict.armed_now and verdict.state.mode == S.ARMED
+    # holding B0 is one press, not a re-arm every cycle
+    verdict = S.evaluate(verdict.state, replace(CLEAR, buttons=S.BUTTON_ARM))
+    assert verdict.move and not verdict.armed_now
+
+
+def test_autostart_arms_on_the_first_evaluation_only():
+    verdict = S.evaluate(S.initial_state(autostart=True), CLEAR)
+    assert verdict.armed_now and verdict.move
+    stopped = S.evaluate(verdict.state, replace(CLEAR, finish_seen=True))
+    assert stopped.stopped_now == "finish"
+    assert not S.evaluate(stopped.state, CLEAR).move  # autostart does not re-arm
+
+
+@pytest.mark.parametrize(
+    "change, reason",
+    [
+        ({"policy_error": "RuntimeError: boom"}, "policy_error"),
+        ({"link_alive": False}, "link_lost"),
+        ({"bumper": 0x02}, "bumper"),
+        ({"cliff": 0x04}, "cliff"),
+        ({"wheel_drop": 0x01}, "wheel_drop"),
+        ({"camera_lost": True}, "camera_lost"),
+        ({"frame_age_s": None}, "stale_frame"),
+        ({"frame_age_s": 2.01 / C.CONTROL_RATE_HZ}, "stale_frame"),
+        ({"frame_age_s": math.nan}, "stale_frame"),
+        ({"finish_seen": True}, "finish"),
+        ({"nearest_distance_units": C.CRASH_DISTANCE_UNITS}, "proximity"),
+    ],
+)
+def test_each_condition_stops_at_once_with_its_reason_and_holds(change, reason):
+    verdict = S.evaluate(armed(), replace(CLEAR, **change))
+    assert not verdict.move and verdict.stopped_now == reason
+    assert verdict.state.mode == S.STOPPED and verdict.state.reason == reason and verdict.state.detail
+    # the condition clears: still held at zero, no new stop reported
+    held = S.evaluate(verdict.state, CLEAR)
+    assert not held.move and held.stopped_now is None and held.state.reason == reason
+    # B0 re-arms
+    rearmed = S.evaluate(held.state, replace(CLEAR, buttons=S.BUTTON_ARM))
+    assert rearmed.move and rearmed.armed_now
+
+
+def test_frame_of_exactly_two_periods_is_still_an_observation():
+    assert S.evaluate(armed(), replace(CLEAR, frame_age_s=2.0 / C.CONTROL_RATE_HZ)).move
+
+
+def test_pair_watchdog_stops_on_exactly_the_tenth_cycle_without_a_pair():
+    state = armed()
+    for n in range(1, C.PAIR_WATCHDOG_STEPS):
+        verdict = S.evaluate(state, replace(CLEAR, has_pair=False))
+        assert verdict.move, n
+        assert verdict.state.cycles_without_pair == n
+        state = verdict.state
+    verdict = S.evaluate(state, replace(CLEAR, has_pair=False))
+    assert verdict.stopped_now == "no_pair" and not verdict.move
+
+
+def test_a_pair_resets_the_watchdog_count():
+    state = armed()
+    for _ in range(C.PAIR_WATCHDOG_STEPS - 1):
+        state = S.evaluate(state, replace(CLEAR, has_pair=False)).state
+    state = S.evaluate(state, CLEAR).state
+    assert state.cycles_without_pair == 0
+    for _ in range(C.PAIR_WATCHDOG_STEPS - 1):
+        verdict = S.evaluate(state, replace(CLEAR, has_pair=False))
+        assert verdict.move
+        state = verdict.state
+
+
+def test_the_most_urgent_reason_wins():
+    verdict = S.evaluate(armed(), replace(CLEAR, finish_seen=True, bumper=1, link_alive=False))
+    assert verdict.stopped_now == "link_lost"
+
+
+def test_b1_disarms_a_moving_robot_and_b0_does_not_arm_while_b1_is_pressed():
+    verdict = S.evaluate(armed(), replace(CLEAR, buttons=S.BUTTON_DISARM))
+    assert verdict.stopped_now == "disarmed" and verdict.state.mode == S.DISARMED and not verdict.move
+    both = S.evaluate(S.initial_state(), replace(CLEAR, buttons=S.BUTTON_ARM | S.BUTTON_DISARM))
+    assert not both.move and both.state.mode == S.DISARMED
+
+
+def test_arming_into_a_hazard_reports_the_hazard():
+    verdict = S.evaluate(S.initial_state(), replace(CLEAR, buttons=S.BUTTON_ARM, bumper=1))
+    assert verdict.armed_now and verdict.stopped_now == "bumper" and not verdict.move
+
+
+def test_requested_stop_is_a_run_end_only_when_armed():
+    verdict = S.request_stop(armed(), "shutdown")
+    assert verdict.stopped_now == "shutdown" and verdict.state.mode == S.STOPPED
+    assert S.request_stop(S.initial_state(), "shutdown").stopped_now is None
