@@ -300,10 +300,8 @@ def build_track(
     height = np.append(np.repeat(pair_height, 2), FINISH_HEIGHT)
     marker_segment = np.append(np.repeat(np.array(pair_segment, dtype=np.int64), 2), len(segments) - 1)
     if noise:
-        rng = np.random.default_rng(seed)
-        xy = xy + rng.uniform(-NOISE_POSITION, NOISE_POSITION, size=xy.shape)
-        yaw = yaw + rng.uniform(-NOISE_ROTATION, NOISE_ROTATION, size=yaw.shape)
-    yaw = np.mod(yaw + math.pi, 2 * math.pi) - math.pi
+        xy, yaw = apply_track_noise(xy, yaw, np.random.default_rng(seed))
+    yaw = wrap_angle(yaw)
 
     raw_line = np.array(line)
     raw_s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(raw_line, axis=0), axis=1))])
@@ -333,6 +331,21 @@ def build_track(
         pair_s=pair_s,
         segment_end_s=segment_end_s,
     )
+
+
+def apply_track_noise(xy: np.ndarray, yaw: np.ndarray, rng: np.random.Generator):
+    """Track noise: each marker displaced uniformly by +/-0.05 units in x and y, rotated by +/-15 deg.
+
+    Works on any leading shape (..., M, 2) / (..., M), so the simulator noises a batch of tracks at once.
+    """
+    xy = xy + rng.uniform(-NOISE_POSITION, NOISE_POSITION, size=np.shape(xy))
+    yaw = yaw + rng.uniform(-NOISE_ROTATION, NOISE_ROTATION, size=np.shape(yaw))
+    return xy, yaw
+
+
+def wrap_angle(a):
+    """Angle(s) wrapped to [-pi, pi), rad."""
+    return np.mod(np.asarray(a) + math.pi, 2 * math.pi) - math.pi
 
 
 def _arc_length_near(line: np.ndarray, line_s: np.ndarray, point: np.ndarray, guess: float) -> float:

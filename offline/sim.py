@@ -1,0 +1,511 @@
+"""The batched simulator: N unicycle robots on N tracks, a camera model, the paper's rules, in numpy.
+
+One ``step`` moves every robot, finds what each camera sees, builds the observation and the reward
+with the robot's own functions (onboard/state.py), decides termination and resets finished robots -
+with array operations over the whole batch, never a Python loop over robots.
+
+Robot: a unicycle at CONTROL_RATE_HZ with constant forward speed LINEAR_SPEED_UNITS_S (0.1 units per
+step); the pose is the camera's optical centre on the ground, the camera looks along the yaw.
+
+Camera (CameraModel): a marker is detected when all of these hold -
+  - its depth z (distance along the optical axis) is within [min_range, max_range];
+  - both ends of its printed square lie inside the horizontal field of view;
+  - its projected width is at least min_width_px pixels (foreshortening included);
+  - its face turns toward the camera by at most max_facing_deg (angle between the marker's normal and
+    the line to the camera);
+  - no nearer marker hides it: each marker covers an interval of horizontal and of vertical image
+    slope (its two ends; its bottom and top edges seen from the camera height); a detected-range
+    marker whose rectangle overlaps a nearer one's is hidden. Only markers of the OCCLUSION_PAIRS
+    nearest pairs either side along the track are tested as occluders (cheap, and the only ones that
+    line up with a marker on this layout).
+Then, optionally: Gaussian noise on x and z with a standard deviation proportional to the distance,
+dropout of single detections, and a latency of whole steps (the policy sees older detections; the
+crash check uses the true pose). Every random draw comes from the simulator's seeded generator.
+
+Each robot only sees the stretch of its track from WORLD_BEHIND units behind to max_range +
+WORLD_AHEAD units ahead of it along the centre line (like the paper's Gazebo runs, which loaded only
+the current and the next segment): it keeps the visibility test cheap, and on a closed track (the
+ovals) the lap's last pairs and the finish marker, which lie over the start, appear only at the end.
+A robot more than WORLD_AHEAD units off the centre line may miss markers a real camera would see; it
+is lost long before that matters.
+
+Rules (the paper): reward 10 cos(6 theta) clipped at 0 toward the marker pair's midpoint; terminated
+when the finish marker is detected (finished), when the true distance from the robot to any marker is
+<= CRASH_DISTANCE_UNITS (crashed), or after PAIR_WATCHDOG_STEPS consecutive steps without a pair
+(lost); truncated after max_steps.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+from offline.track import (
+    START_OFFSETS,
+    TWO_SEGMENT_SPECS,
+    Track,
+    TrackSpecError,
+    apply_track_noise,
+    build_track,
+)
+from onboard import contract as C
+from onboard.errors import ConfigError
+from onboard.state import build_state, find_pair, finish_seen, reward
+
+STEP_S = 1.0 / C.CONTROL_RATE_HZ
+STEP_UNITS = C.LINEAR_SPEED_UNITS_S * STEP_S  # 0.1 units per step
+WORLD_BEHIND = 1.5  # units of track behind the robot that exist for it
+WORLD_AHEAD = 1.5  # units of track beyond the camera's max range that exist for it
+OCCLUSION_PAIRS = 3  # occluders are tested among the markers of this many pairs before and after
+
+
+@dataclass(frozen=True)
+class CameraModel:
+    """The simulated camera. Distances in track units, angles in degrees."""
+
+    hfov_deg: float = 60.0  # horizontal field of view
+    image_width_px: int = 640
+    image_height_px: int = 480
+    min_range: float = 0.05  # depth clip planes (the original's Gazebo camera: 0.05 to 8)
+    max_range: float = 8.0
+    min_width_px: float = 6.0  # narrowest detectable marker (OpenCV's default minimum perimeter ~ 4.8 px)
+    max_facing_deg: float = 70.0  # ArUco fails on markers seen more obliquely than this
+    height: float = 0.3  # optical centre above the ground; between the low and the high markers
+    noise_per_unit: float = 0.0  # std of the x and z noise per unit of distance to the marker
+    dropout: float = 0.0  # probability that a detectable marker is missed in a step
+    latency_steps: int = 0  # detections reach the policy this many steps late
+
+    @property
+    def focal_px(self) -> float:
+        return (self.image_width_px / 2.0) / math.tan(math.radians(self.hfov_deg) / 2.0)
+
+    def validate(self) -> CameraModel:
+        if not 0 < self.hfov_deg < 180:
+            raise ConfigError(f"camera hfov_deg must be in (0, 180), got {self.hfov_deg}")
+        if not 0 <= self.min_range < self.max_range:
+            raise ConfigError(
+                f"camera needs 0 <= min_range < max_range, got {self.min_range}, {self.max_range}"
+            )
+        if not 0 <= self.dropout < 1 or self.noise_per_unit < 0 or self.latency_steps < 0:
+            raise ConfigError("camera noise_per_unit and latency_steps must be >= 0 and dropout in [0, 1)")
+        return self
+
+
+CAMERA_PRESETS: dict[str, CameraModel] = {
+    "paper": CameraModel(),  # the stock Gazebo camera of the paper's simulation: 60 deg, 640x480
+    "d435": CameraModel(hfov_deg=55.0),  # RealSense D435 colour stream at 640x480 (4:3), ~55 deg
+}
+
+
+def camera_model(camera: str | CameraModel) -> CameraModel:
+    """A preset name or a CameraModel -> a validated CameraModel."""
+    if isinstance(camera, CameraModel):
+        return camera.validate()
+    if camera not in CAMERA_PRESETS:
+        raise ConfigError(f"unknown camera preset {camera!r}: use one of {', '.join(CAMERA_PRESETS)}")
+    return CAMERA_PRESETS[camera]
+
+
+class _TrackBank:
+    """Every track a simulator may use, padded to common widths so robots index them by number."""
+
+    def __init__(self, specs: Sequence[str], width: float, camera: CameraModel):
+        self.specs = tuple(specs)
+        self.tracks: list[Track] = [_cached_track(s, width) for s in self.specs]
+        t = len(self.tracks)
+        nv = np.array([len(tr.centerline) for tr in self.tracks])
+        nm = np.array([len(tr.marker_ids) for tr in self.tracks])
+        kc = int(nv.max())
+        # Markers that exist for a robot near each centre-line vertex: a contiguous index window.
+        lo = np.zeros((t, kc), dtype=np.int64)
+        hi = np.zeros((t, kc), dtype=np.int64)
+        for i, tr in enumerate(self.tracks):
+            marker_s = np.append(np.repeat(tr.pair_s, 2), tr.length)
+            vs = np.append(tr.centerline_s, np.full(kc - nv[i], tr.centerline_s[-1]))
+            lo[i] = np.searchsorted(marker_s, vs - WORLD_BEHIND, side="left")
+            hi[i] = np.searchsorted(
+                marker_s, vs + _CL_STEP_MAX + camera.max_range + WORLD_AHEAD, side="right"
+            )
+        self.window = max(int((hi - lo).max()), 1)  # K: candidate markers per robot per step
+        self.cand_lo = lo
+        mpad = int(nm.max()) + self.window
+        self.marker_xy = np.zeros((t, mpad, 2))
+        self.marker_yaw = np.zeros((t, mpad))
+        self.marker_height = np.zeros((t, mpad))
+        self.marker_ids = np.full((t, mpad), -1, dtype=np.int64)
+        self.marker_exists = np.zeros((t, mpad), dtype=bool)
+        # Centre line, padded with zero-length pieces at the end.
+        self.cl_a = np.zeros((t, kc, 2))
+        self.cl_ab = np.zeros((t, kc, 2))
+        self.cl_s = np.zeros((t, kc))
+        self.num_vertices = nv
+        self.passed = np.zeros((t, kc), dtype=np.int64)  # pairs passed at each vertex
+        self.next_pair_s = np.full((t, kc, 2), np.inf)  # the next two pairs' arc lengths after a vertex
+        self.num_pairs = np.array([tr.num_pairs for tr in self.tracks])
+        self.start = np.zeros((t, 3, 3))  # (track, L/C/R, x y yaw)
+        for i, tr in enumerate(self.tracks):
+            m = nm[i]
+            self.marker_xy[i, :m] = tr.marker_xy
+            self.marker_yaw[i, :m] = tr.marker_normal_yaw
+            self.marker_height[i, :m] = tr.marker_height
+            self.marker_ids[i, :m] = tr.marker_ids
+            self.marker_exists[i, :m] = True
+            line = np.concatenate([tr.centerline, np.repeat(tr.centerline[-1:], kc - nv[i] + 1, axis=0)])
+            self.cl_a[i] = line[:-1]
+            self.cl_ab[i] = np.diff(line, axis=0)
+            self.cl_s[i] = np.append(tr.centerline_s, np.full(kc - nv[i], tr.length))
+            passed = np.searchsorted(tr.pair_s, self.cl_s[i] + 1e-9, side="right")
+            self.passed[i] = passed
+            pair_s = np.append(tr.pair_s, [np.inf, np.inf])
+            self.next_pair_s[i, :, 0] = pair_s[passed]
+            self.next_pair_s[i, :, 1] = pair_s[passed + 1]
+            for k, name in enumerate(START_NAMES):
+                self.start[i, k] = tr.start_pose(name)
+        self.cl_len2 = np.maximum(np.einsum("tkj,tkj->tk", self.cl_ab, self.cl_ab), 1e-18)
+        self.max_vertex = np.maximum(nv - 2, 0)
+
+
+START_NAMES = ("L", "C", "R")
+_CL_STEP_MAX = 0.25  # the centre line's vertex spacing bound (offline/track.py CENTERLINE_STEP)
+_TRACK_WINDOW = np.arange(-1, 3)  # centre-line pieces searched around a robot's last one each step
+
+
+@lru_cache(maxsize=512)
+def _cached_track(spec: str, width: float) -> Track:
+    return build_track(spec, width=width)
+
+
+class BatchSim:
+    """N robots racing N tracks in lockstep.
+
+    tracks: None draws two random segments per episode (the paper's training); a list of specs assigns
+    robot i the spec tracks[i % len(tracks)] for every episode (track_assignment="cycle", e.g. the
+    169 evaluation tracks on 169 robots) or draws one uniformly per episode ("random").
+    starts: "random" (L, C or R per episode), one of "L", "C", "R", or a sequence: robot i starts at
+    starts[i % len(starts)].
+    autoreset: a finished robot starts its next episode at once; the step returns that episode's first
+    observation and info["final_obs"] the last one. Without autoreset a finished robot stands still,
+    keeps returning its final observation and flags with zero reward until reset().
+    """
+
+    def __init__(
+        self,
+        num_envs: int,
+        *,
+        tracks: Sequence[str] | None = None,
+        starts: str | Sequence[str] = "random",
+        track_noise: bool = False,
+        camera: str | CameraModel = "paper",
+        width: float = 2.0,
+        max_steps: int = C.MAX_EPISODE_STEPS,
+        seed: int | None = None,
+        autoreset: bool = True,
+        track_assignment: str = "cycle",
+    ):
+        if num_envs < 1:
+            raise ConfigError(f"num_envs must be >= 1, got {num_envs}")
+        if isinstance(tracks, str):
+            tracks = [tracks]
+        if tracks is not None and len(tracks) == 0:
+            raise TrackSpecError(
+                "tracks: give at least one track spec, or None for random two-segment tracks"
+            )
+        if track_assignment not in ("cycle", "random"):
+            raise ConfigError(f"track_assignment must be 'cycle' or 'random', got {track_assignment!r}")
+        self.num_envs = n = int(num_envs)
+        self.camera = camera_model(camera)
+        self.width = float(width)
+        self.max_steps = int(max_steps)
+        self.track_noise = bool(track_noise)
+        self.autoreset = bool(autoreset)
+        self.random_tracks = tracks is None or track_assignment == "random"
+        self._bank = _TrackBank(
+            TWO_SEGMENT_SPECS if tracks is None else list(tracks), self.width, self.camera
+        )
+        self._fixed_track = np.arange(n) % len(self._bank.specs)
+        self._start_code = self._parse_starts(starts, n)
+        self.rng = np.random.default_rng(seed)
+
+        bank = self._bank
+        self.window = k = bank.window
+        mpad = bank.marker_ids.shape[1]
+        self._offsets = np.arange(k)
+        self._row_base = (np.arange(n) * mpad)[:, None]
+        # Per-robot state.
+        self._track = np.zeros(n, dtype=np.int64)
+        self._pose = np.zeros((n, 3))
+        self._vertex = np.zeros(n, dtype=np.int64)
+        self._s = np.zeros(n)
+        self._deviation = np.zeros(n)
+        self._steps = np.zeros(n, dtype=np.int64)
+        self._no_pair = np.zeros(n, dtype=np.int64)
+        self._episode_reward = np.zeros(n)
+        self._done = np.zeros(n, dtype=bool)  # only without autoreset: finished and standing still
+        self._final = None  # without autoreset: the frozen (obs, terminated, truncated) of finished robots
+        self._final_progress = np.zeros(n)
+        # Per-robot copies of their track's markers (each episode may noise them afresh).
+        self._mx = np.zeros((n, mpad))
+        self._my = np.zeros((n, mpad))
+        self._nx = np.zeros((n, mpad))  # marker normal, world
+        self._ny = np.zeros((n, mpad))
+        self._ux = np.zeros((n, mpad))  # half the marker's printed width along its face, world
+        self._uy = np.zeros((n, mpad))
+        self._vlo = np.zeros((n, mpad))  # marker bottom / top edge relative to the camera height
+        self._vhi = np.zeros((n, mpad))
+        self._ids = np.full((n, mpad), -1, dtype=np.int64)
+        self._exists = np.zeros((n, mpad), dtype=bool)
+        self._latency = self.camera.latency_steps
+        self._history = None  # detections of the last latency_steps steps, when latency > 0
+        self._obs = np.zeros((n, C.OBS_SIZE), dtype=np.float32)
+
+    # --- public ---------------------------------------------------------------------------------
+    @property
+    def poses(self) -> np.ndarray:
+        """(N, 3) x, y, yaw of every robot, world units / rad (a copy)."""
+        return self._pose.copy()
+
+    @property
+    def track_specs(self) -> list[str]:
+        """The spec of each robot's current track."""
+        return [self._bank.specs[i] for i in self._track]
+
+    def track(self, robot: int) -> Track:
+        """Robot `robot`'s current track, noise-free (the markers it sees carry its episode's noise)."""
+        return self._bank.tracks[self._track[robot]]
+
+    def marker_positions(self, robot: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(ids, xy (M, 2), normal yaw (M,)) of the markers robot `robot` races (with its noise)."""
+        keep = self._exists[robot]
+        xy = np.stack([self._mx[robot, keep], self._my[robot, keep]], axis=1)
+        return self._ids[robot, keep], xy, np.arctan2(self._ny[robot, keep], self._nx[robot, keep])
+
+    def reset(self, seed: int | None = None) -> np.ndarray:
+        """Start a new episode on every robot. Returns obs (N, 12) float32."""
+        if seed is not None:
+            self.rng = np.random.default_rng(seed)
+        self._done[:] = False
+        self._final = None
+        self._reset_rows(np.arange(self.num_envs))
+        return self._obs.copy()
+
+    def step(self, angular_velocity_rad_s):
+        """Advance every robot one control step (1 / CONTROL_RATE_HZ s) at angular velocity w (N,) rad/s.
+
+        Returns (obs (N, 12) float32, reward (N,), terminated (N,), truncated (N,), info).
+        """
+        w = np.broadcast_to(np.asarray(angular_velocity_rad_s, dtype=np.float64), (self.num_envs,))
+        moving = ~self._done
+        self._move(np.where(moving, w, 0.0), np.where(moving, STEP_UNITS, 0.0))
+        self._steps += moving
+        ids, x, z, valid, nearest2 = self._detect(slice(None))
+        ids, x, z, valid = self._delay(ids, x, z, valid)
+        obs = build_state(ids, x, z, valid)
+        has_pair, _, _, theta, _, _ = find_pair(ids, x, z, valid)
+        r = reward(theta, has_pair)
+        self._no_pair = np.where(has_pair, 0, self._no_pair + 1)
+        finished = finish_seen(ids, valid)
+        crashed = (nearest2 <= C.CRASH_DISTANCE_UNITS**2) & ~finished
+        lost = (self._no_pair >= C.PAIR_WATCHDOG_STEPS) & ~finished & ~crashed
+        terminated = finished | crashed | lost
+        truncated = (self._steps >= self.max_steps) & ~terminated
+        progress = np.where(finished, 1.0, self._progress())
+        if self._final is not None:  # robots that finished earlier stand still and repeat their end
+            f_obs, f_term, f_trunc = self._final
+            done = self._done
+            obs[done], r[done] = f_obs[done], 0.0
+            terminated, truncated = np.where(done, f_term, terminated), np.where(done, f_trunc, truncated)
+            finished, crashed, lost = finished & ~done, crashed & ~done, lost & ~done
+            progress = np.where(done, self._final_progress, progress)
+        self._episode_reward += r
+        info = {
+            "finished": finished,
+            "crashed": crashed,
+            "lost": lost,
+            "progress": progress,
+            "deviation": self._deviation.copy(),
+            "has_pair": has_pair,
+            "theta": theta,
+            "episode_steps": self._steps.copy(),
+            "episode_reward": self._episode_reward.copy(),
+            "final_obs": obs.copy(),
+        }
+        ended = terminated | truncated
+        if self.autoreset:
+            rows = np.flatnonzero(ended)
+            if rows.size:
+                self._reset_rows(rows)
+                obs[rows] = self._obs[rows]
+        else:
+            newly = ended & ~self._done
+            if newly.any():
+                if self._final is None:
+                    self._final = (obs.copy(), terminated.copy(), truncated.copy())
+                    self._final_progress = progress.copy()
+                f_obs, f_term, f_trunc = self._final
+                f_obs[newly], f_term[newly], f_trunc[newly] = obs[newly], terminated[newly], truncated[newly]
+                self._final_progress[newly] = progress[newly]
+                self._done |= newly
+        self._obs = obs
+        return obs, r, terminated, truncated, info
+
+    # --- episodes -------------------------------------------------------------------------------
+    @staticmethod
+    def _parse_starts(starts, n: int) -> np.ndarray | None:
+        """Start codes 0/1/2 (L/C/R) per robot, or None for a random start per episode."""
+        if isinstance(starts, str):
+            if starts == "random":
+                return None
+            starts = [starts]
+        codes = []
+        for s in starts:
+            key = str(s).upper()
+            if key not in START_OFFSETS:
+                raise ConfigError(f"unknown start {s!r}: use L, C, R, 'random' or a sequence of them")
+            codes.append(START_NAMES.index(key))
+        return np.array(codes)[np.arange(n) % len(codes)]
+
+    def _reset_rows(self, rows: np.ndarray) -> None:
+        bank, n = self._bank, len(rows)
+        if self.random_tracks:
+            tr = self.rng.integers(0, len(bank.specs), size=n)
+        else:
+            tr = self._fixed_track[rows]
+        start = self.rng.integers(0, 3, size=n) if self._start_code is None else self._start_code[rows]
+        self._track[rows] = tr
+        self._pose[rows] = bank.start[tr, start]
+        self._vertex[rows] = 0
+        self._s[rows] = 0.0
+        self._steps[rows] = 0
+        self._no_pair[rows] = 0
+        self._episode_reward[rows] = 0.0
+        xy, yaw = bank.marker_xy[tr], bank.marker_yaw[tr]
+        if self.track_noise:
+            xy, yaw = apply_track_noise(xy, yaw, self.rng)
+        half = C.MARKER_SIZE_UNITS / 2.0
+        self._mx[rows], self._my[rows] = xy[..., 0], xy[..., 1]
+        self._nx[rows], self._ny[rows] = np.cos(yaw), np.sin(yaw)
+        self._ux[rows], self._uy[rows] = -half * np.sin(yaw), half * np.cos(yaw)
+        self._vlo[rows] = bank.marker_height[tr] - half - self.camera.height
+        self._vhi[rows] = bank.marker_height[tr] + half - self.camera.height
+        self._ids[rows] = bank.marker_ids[tr]
+        self._exists[rows] = bank.marker_exists[tr]
+        self._follow_centerline(rows)
+        ids, x, z, valid, _ = self._detect(rows)
+        if self._latency:
+            if self._history is None:
+                shape = (self._latency, self.num_envs, self.window)
+                self._history = [
+                    np.full(shape, -1, np.int64),
+                    np.zeros(shape),
+                    np.zeros(shape),
+                    np.zeros(shape, bool),
+                ]
+            for buffer, current in zip(self._history, (ids, x, z, valid), strict=True):
+                buffer[:, rows] = current
+        self._obs[rows] = build_state(ids, x, z, valid)
+
+    # --- motion and the centre line -------------------------------------------------------------
+    def _move(self, w: np.ndarray, v_step: np.ndarray) -> None:
+        """Unicycle over one step, integrated at the mid-step heading (exact enough at 0.08 rad/step)."""
+        pose = self._pose
+        mid_yaw = pose[:, 2] + 0.5 * w * STEP_S
+        pose[:, 0] += v_step * np.cos(mid_yaw)
+        pose[:, 1] += v_step * np.sin(mid_yaw)
+        pose[:, 2] = np.mod(pose[:, 2] + w * STEP_S + math.pi, 2 * math.pi) - math.pi
+        self._follow_centerline(slice(None))
+
+    def _follow_centerline(self, rows) -> None:
+        """Each robot's nearest centre-line piece (searched near its last one), arc length and deviation."""
+        bank = self._bank
+        tr = self._track[rows]
+        vi = np.clip(self._vertex[rows][:, None] + _TRACK_WINDOW, 0, bank.max_vertex[tr][:, None])
+        ti = tr[:, None]
+        a, ab, len2 = bank.cl_a[ti, vi], bank.cl_ab[ti, vi], bank.cl_len2[ti, vi]
+        px, py = self._pose[rows, 0][:, None], self._pose[rows, 1][:, None]
+        rx, ry = px - a[..., 0], py - a[..., 1]
+        t = np.clip((rx * ab[..., 0] + ry * ab[..., 1]) / len2, 0.0, 1.0)
+        d2 = (rx - t * ab[..., 0]) ** 2 + (ry - t * ab[..., 1]) ** 2
+        best = np.argmin(d2, axis=1)
+        pick = np.arange(len(best))
+        v = vi[pick, best]
+        self._vertex[rows] = v
+        self._s[rows] = bank.cl_s[tr, v] + t[pick, best] * np.sqrt(len2[pick, best])
+        self._deviation[rows] = np.sqrt(d2[pick, best])
+
+    def _progress(self) -> np.ndarray:
+        """Fraction of pair midpoints passed, from each robot's arc length."""
+        bank = self._bank
+        tr, v, s = self._track, self._vertex, self._s + 1e-9
+        nxt = bank.next_pair_s[tr, v]
+        passed = bank.passed[tr, v] + (s >= nxt[:, 0]) + (s >= nxt[:, 1])
+        return passed / bank.num_pairs[tr]
+
+    # --- camera -----------------------------------------------------------------------------------
+    def _detect(self, rows):
+        """What each camera sees: (ids, x, z, valid) (R, K) in camera axes, and the squared true
+        distance (R,) to the nearest existing marker."""
+        cam, bank = self.camera, self._bank
+        tr = self._track[rows]
+        flat = self._row_base[rows] + bank.cand_lo[tr, self._vertex[rows]][:, None] + self._offsets
+        exists = np.take(self._exists, flat)
+        dx = np.take(self._mx, flat) - self._pose[rows, 0][:, None]
+        dy = np.take(self._my, flat) - self._pose[rows, 1][:, None]
+        yaw = self._pose[rows, 2][:, None]
+        c, s = np.cos(yaw), np.sin(yaw)
+        z = dx * c + dy * s
+        x = dx * s - dy * c  # camera x points to the robot's right
+        ux, uy = np.take(self._ux, flat), np.take(self._uy, flat)
+        hz = ux * c + uy * s  # half the marker's width, in camera axes
+        hx = ux * s - uy * c
+        dist2 = dx * dx + dy * dy
+        nearest2 = np.min(np.where(exists, dist2, np.inf), axis=1)
+
+        z1, z2 = z + hz, z - hz
+        front = exists & (z >= cam.min_range) & (z1 > 1e-6) & (z2 > 1e-6)
+        visible = front & (z <= cam.max_range)
+        z1, z2 = np.maximum(z1, 1e-6), np.maximum(z2, 1e-6)
+        t1, t2 = (x + hx) / z1, (x - hx) / z2  # horizontal image slope of the marker's two ends
+        tlo, thi = np.minimum(t1, t2), np.maximum(t1, t2)
+        tan_half = math.tan(math.radians(cam.hfov_deg) / 2.0)
+        visible &= (tlo >= -tan_half) & (thi <= tan_half) & ((thi - tlo) * cam.focal_px >= cam.min_width_px)
+        # Facing: cos(angle between the normal and the line to the camera) >= cos(max_facing).
+        facing = -(np.take(self._nx, flat) * dx + np.take(self._ny, flat) * dy)
+        cos_max = math.cos(math.radians(cam.max_facing_deg))
+        visible &= (facing > 0) & (facing * facing >= cos_max * cos_max * dist2)
+
+        # Occlusion among markers in front of the camera (an edge-on or tiny marker still hides others).
+        zpos = np.maximum(z, 1e-6)
+        vlo, vhi = np.take(self._vlo, flat) / zpos, np.take(self._vhi, flat) / zpos
+        hidden = np.zeros_like(visible)
+        for o in range(1, min(2 * OCCLUSION_PAIRS + 2, self.window)):
+            a, b = slice(None, -o), slice(o, None)  # marker j - o and marker j
+            overlap = (tlo[:, a] < thi[:, b]) & (tlo[:, b] < thi[:, a])
+            overlap &= (vlo[:, a] < vhi[:, b]) & (vlo[:, b] < vhi[:, a]) & front[:, a] & front[:, b]
+            a_nearer = z[:, a] < z[:, b]
+            hidden[:, b] |= overlap & a_nearer
+            hidden[:, a] |= overlap & ~a_nearer
+        visible &= ~hidden
+
+        if cam.dropout > 0:
+            visible &= self.rng.random(visible.shape) >= cam.dropout
+        if cam.noise_per_unit > 0:
+            sigma = cam.noise_per_unit * np.sqrt(dist2)
+            x = x + sigma * self.rng.standard_normal(x.shape)
+            z = z + sigma * self.rng.standard_normal(z.shape)
+        return np.take(self._ids, flat), x, z, visible, nearest2
+
+    def _delay(self, ids, x, z, valid):
+        """Detections as the policy receives them, latency_steps late."""
+        if not self._latency:
+            return ids, x, z, valid
+        out = []
+        for buffer, current in zip(self._history, (ids, x, z, valid), strict=True):
+            oldest = buffer[0].copy()
+            buffer[:-1] = buffer[1:]
+            buffer[-1] = current
+            out.append(oldest)
+        return tuple(out)
