@@ -1,11 +1,12 @@
 """ArUco detection and per-marker pose: camera image -> detections (id, x, z) in track units.
 
-cv2.aruco.ArucoDetector finds the markers (sub-pixel corner refinement); cv2.solvePnP with
-SOLVEPNP_IPPE_SQUARE gives each marker's pose from its four corners. IPPE_SQUARE can report success
-with a non-finite pose (an exactly fronto-parallel centred marker) or a pose that faces away from the
-camera, so every pose is checked: finite, in front of the camera, face toward the camera, and
-reprojection error within ``max_reproj_px``. A pose that fails is solved again with SOLVEPNP_SQPNP;
-if that fails too the detection is dropped. Nothing non-finite ever leaves the detector.
+cv2.aruco.ArucoDetector finds the markers (sub-pixel corner refinement); each marker's sides are then
+refined as straight lines through sub-pixel edge points (see :func:`refine_corners_on_edges`), and
+cv2.solvePnP with SOLVEPNP_IPPE_SQUARE gives each marker's pose from its four corners. IPPE_SQUARE
+can report success with a non-finite pose (an exactly fronto-parallel centred marker) or a pose that
+faces away from the camera, so every pose is checked: finite, in front of the camera, face toward the
+camera, and reprojection error within ``max_reproj_px``. A pose that fails is solved again with
+SOLVEPNP_SQPNP; if that fails too the detection is dropped. Nothing non-finite ever leaves the detector.
 
 Output axes are the contract's (OpenCV camera frame): x to the right (a marker on the left has negative
 x), z forward, in track units (``unit_length_m`` metres each) and in metres.
@@ -61,6 +62,72 @@ def marker_object_points(size: float) -> np.ndarray:
     return np.array([[-h, h, 0.0], [h, h, 0.0], [h, -h, 0.0], [-h, -h, 0.0]], dtype=np.float64)
 
 
+def refine_corners_on_edges(
+    grey: np.ndarray, corners: np.ndarray, cells: int, *, samples: int = 8, passes: int = 2
+) -> np.ndarray:
+    """Corners (K, 4, 2) TL TR BR BL moved to the intersections of the marker's fitted side lines.
+
+    Corner detectors put the corner of a blurred convex square (any real or area-sampled image of a
+    black border on a white pad) a few tenths of a pixel inside the true corner, which reads as a
+    1-3 % too long distance. Edges do not have that bias: along each side, ``samples`` profiles across
+    the edge (within 0.45 of a bit cell, so no neighbouring edge enters) locate the dark-to-bright
+    step at its gradient centroid; a total-least-squares line through those points per side, and the
+    intersection of neighbouring lines, give the corners. A side with too little contrast, or corners
+    that would move more than 2 px, keep ArUco's corners.
+    """
+    corners = np.asarray(corners, dtype=np.float64).reshape(-1, 4, 2)
+    refined = corners.copy()
+    grey = grey.astype(np.float32)
+    along = np.linspace(0.2, 0.8, samples)  # stay clear of the corners themselves
+    across = np.linspace(-1.0, 1.0, 17)  # profile positions, in units of the search half-width
+    for _ in range(passes):
+        start, side = refined, np.roll(refined, -1, axis=1) - refined  # side i runs corner i -> i + 1
+        length = np.linalg.norm(side, axis=2)
+        unit = side / np.maximum(length, 1e-9)[..., None]
+        # TL TR BR BL run clockwise on screen (y down), so (u_y, -u_x) points out of the marker.
+        outward = np.stack([unit[..., 1], -unit[..., 0]], axis=-1)
+        half = np.clip(0.45 * length / cells, 0.75, 4.0)  # (K, 4) px
+        base = start[:, :, None, :] + along[None, None, :, None] * side[:, :, None, :]  # (K, 4, S, 2)
+        offsets = across[None, None, :] * half[..., None]  # (K, 4, T)
+        points = base[:, :, :, None, :] + offsets[:, :, None, :, None] * outward[:, :, None, None, :]
+        map_x = points[..., 0].reshape(-1, across.size).astype(np.float32)
+        map_y = points[..., 1].reshape(-1, across.size).astype(np.float32)
+        profile = cv2.remap(grey, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+        profile = profile.reshape(points.shape[:-1])  # (K, 4, S, T)
+        rise = np.diff(profile, axis=-1)  # dark inside -> bright outside is a positive step
+        peak = rise.max(axis=-1, keepdims=True)
+        weight = np.maximum(rise - 0.2 * peak, 0.0)  # drop noise and the flat parts of the profile
+        mid = 0.5 * (offsets[..., 1:] + offsets[..., :-1])[:, :, None, :]
+        total = weight.sum(axis=-1)
+        shift = (weight * mid).sum(axis=-1) / np.maximum(total, 1e-9)  # (K, 4, S) px along outward
+        usable = (peak[..., 0] > 8.0) & (total > 0)  # a real edge: at least 8 grey levels of step
+        edge = base + shift[..., None] * outward[:, :, None, :]
+        # Total-least-squares line per side: through the mean of the usable points, along the main axis.
+        w = usable.astype(np.float64)
+        count = w.sum(axis=-1)
+        mean = (edge * w[..., None]).sum(axis=2) / np.maximum(count, 1)[..., None]  # (K, 4, 2)
+        d = (edge - mean[:, :, None, :]) * w[..., None]
+        scatter = np.einsum("ksi,ksj->kij", d.reshape(-1, samples, 2), d.reshape(-1, samples, 2))
+        _, vectors = np.linalg.eigh(scatter)
+        direction = vectors[:, :, 1].reshape(-1, 4, 2)
+        normal = np.stack([direction[..., 1], -direction[..., 0]], axis=-1)
+        offset = (normal * mean).sum(axis=-1)  # side line: normal . p = offset
+        # Corner i is where side i - 1 meets side i.
+        system = np.stack([np.roll(normal, 1, axis=1), normal], axis=-2)  # (K, 4, 2, 2)
+        rhs = np.stack([np.roll(offset, 1, axis=1), offset], axis=-1)[..., None]
+        solvable = np.abs(np.linalg.det(system)) > 1e-3
+        safe = np.where(solvable[..., None, None], system, np.eye(2))
+        candidate = np.linalg.solve(safe, rhs)[..., 0]
+        ok = (
+            np.all(count >= 4, axis=1)
+            & np.all(solvable, axis=1)
+            & np.all(np.isfinite(candidate), axis=(1, 2))
+            & (np.max(np.linalg.norm(candidate - corners, axis=2), axis=1) < 2.0)
+        )
+        refined = np.where(ok[:, None, None], candidate, refined)
+    return refined
+
+
 class MarkerDetector:
     """Finds ArUco markers in a frame and estimates each one's position relative to the camera."""
 
@@ -72,6 +139,8 @@ class MarkerDetector:
         marker_size_m: float = DEFAULT_MARKER_SIZE_M,
         unit_length_m: float = C.UNIT_LENGTH_M,
         max_reproj_px: float = 2.0,
+        min_side_px: float = 10.0,
+        refine_edges: bool = True,
     ):
         if not (marker_size_m > 0 and math.isfinite(marker_size_m)):
             raise ConfigError(f"marker size must be a positive length in metres, got {marker_size_m}")
@@ -82,15 +151,18 @@ class MarkerDetector:
         self.marker_size_m = float(marker_size_m)
         self.unit_length_m = float(unit_length_m)
         self.max_reproj_px = float(max_reproj_px)
+        self.min_side_px = float(min_side_px)
+        self.refine_edges = refine_edges
         params = cv2.aruco.DetectorParameters()
         params.cornerRefinementMethod = cv2.aruco.CORNER_REFINE_SUBPIX
-        self._detector = cv2.aruco.ArucoDetector(aruco_dictionary(dictionary), params)
+        self._dictionary = aruco_dictionary(dictionary)
+        self._detector = cv2.aruco.ArucoDetector(self._dictionary, params)
         self._object_points = marker_object_points(self.marker_size_m)
         self._k = np.ascontiguousarray(intrinsics.camera_matrix)
         self._dist = np.ascontiguousarray(intrinsics.dist_coeffs)
 
     def detect_corners(self, image: np.ndarray) -> tuple[list[np.ndarray], np.ndarray]:
-        """ArUco corners (each (4, 2) px, TL TR BR BL) and ids (K,) in a BGR or grey frame."""
+        """Marker corners (each (4, 2) px, TL TR BR BL) and ids (K,) in a BGR or grey frame."""
         h, w = image.shape[:2]
         if (w, h) != (self.intrinsics.width, self.intrinsics.height):
             raise FrameSizeError(
@@ -102,7 +174,17 @@ class MarkerDetector:
         corners, ids, _ = self._detector.detectMarkers(grey)
         if ids is None:
             return [], np.zeros(0, dtype=np.int64)
-        return [c.reshape(4, 2).astype(np.float64) for c in corners], ids.reshape(-1).astype(np.int64)
+        corners = np.array([c.reshape(4, 2) for c in corners], dtype=np.float64)
+        ids = ids.reshape(-1).astype(np.int64)
+        # Below about 1.7 px per bit cell the bits are misread often enough to report wrong ids.
+        sides = np.linalg.norm(corners - np.roll(corners, 1, axis=1), axis=2)
+        big_enough = sides.min(axis=1) >= self.min_side_px
+        corners, ids = corners[big_enough], ids[big_enough]
+        if not len(ids):
+            return [], ids
+        if self.refine_edges:
+            corners = refine_corners_on_edges(grey, corners, self._dictionary.markerSize + 2)
+        return list(corners), ids
 
     def solve_pose(self, corners: np.ndarray) -> tuple[np.ndarray, float] | None:
         """One marker's translation (3,) m in camera axes and RMS reprojection error px, or None."""
