@@ -1,0 +1,402 @@
+"""A virtual Kobuki base on a pseudo-terminal.
+
+The emulator owns the master side of a pty; the driver (or any serial program) opens the slave path
+exactly as it would open /dev/kobuki. Commands are parsed with the same protocol code the driver
+uses; the commanded (speed, radius) turns into wheel speeds, optionally through kobuki_core's default
+acceleration limits, and differential-drive motion is integrated exactly (arcs). Feedback is streamed
+every 20 ms of emulated time in packets shaped like the real base's: basic sensor data, docking IR,
+inertial, cliff ADC, current, raw gyro (2 or 3 samples) and general-purpose input in one packet
+(LEN 0x4D with 2 gyro samples). Request-extra is answered with hardware version, firmware version and
+unique device id; get-controller-gain with the controller info.
+
+Time: with ``stepped=False`` a thread follows ``clock`` in real time. With ``stepped=True`` nothing
+moves until the caller calls ``step(dt_s)``, which reads every pending command byte (non-blocking),
+then integrates ``dt_s`` of emulated time and emits the feedback packets due in it; ``step(0)`` only
+answers what has arrived. A software-in-the-loop run drives it from a virtual clock.
+
+Faults for tests and drills: press_button, set_bumper, set_cliff, set_wheel_drop, inject_garbage,
+corrupt_next, silence, disconnect / reconnect (the pty vanishes and a new one appears; a ``link``
+symlink, if given, follows it like the udev /dev/kobuki link).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import select
+import threading
+import time
+import tty
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from kobuki import protocol as p
+from kobuki.kinematics import TICKS_PER_M, WHEELBASE_M, speed_radius_to_velocity
+
+FEEDBACK_PERIOD_S = 0.02  # the base streams at 50 Hz
+GYRO_RATE_HZ = 108.0  # raw gyro samples per second: 2 or 3 per packet
+_TIME_EPSILON_S = 1e-9  # so that a packet due at exactly the end of a step is emitted in that step
+
+
+@dataclass(frozen=True)
+class AccelerationLimits:
+    """kobuki_core's default limiter: raising a velocity uses the accel limit, lowering it the decel."""
+
+    linear_accel_m_s2: float = 0.5
+    linear_decel_m_s2: float = 0.6
+    angular_accel_rad_s3: float = 3.5  # rad/s^2
+    angular_decel_rad_s3: float = 4.2  # rad/s^2
+
+
+def _approach(current: float, target: float, rise: float, fall: float) -> float:
+    """Move current toward target by at most +rise or -fall."""
+    return min(target, current + rise) if target > current else max(target, current - fall)
+
+
+def _int16(value: float) -> int:
+    return max(-32768, min(32767, round(value)))
+
+
+class KobukiEmulator:
+    def __init__(
+        self,
+        *,
+        link: str | None = None,
+        stepped: bool = False,
+        accel_limits: bool | AccelerationLimits = True,
+        clock: Callable[[], float] = time.monotonic,
+        hardware_version: tuple[int, int, int] = (1, 0, 4),
+        firmware_version: tuple[int, int, int] = (1, 2, 0),
+        udid: tuple[int, int, int] = (0x4B4F4255, 0x4B49454D, 0x00000001),
+        battery_v: float = 16.2,
+    ) -> None:
+        """Versions are (major, minor, patch). accel_limits: True for kobuki_core's defaults, False for
+        none (the wheels jump to the commanded speed), or explicit AccelerationLimits."""
+        self.link = link
+        self.stepped = stepped
+        if accel_limits is True:
+            accel_limits = AccelerationLimits()
+        self.accel_limits: AccelerationLimits | None = accel_limits or None
+        self._clock = clock
+        self.hardware_version = hardware_version
+        self.firmware_version = firmware_version
+        self.udid = udid
+        self.battery_v = battery_v
+
+        self._lock = threading.RLock()
+        self._master_fd: int | None = None
+        self._slave_fd: int | None = None
+        self._slave_path: str | None = None
+        self._parser = p.StreamParser()
+        self._thread: threading.Thread | None = None
+        self._closing = threading.Event()
+
+        self._time_s = 0.0  # emulated time since start
+        self._packets_emitted = 0  # feedback packet k is due at (k + 1) * FEEDBACK_PERIOD_S
+        self._commanded = (0, 0)
+        self._v_m_s = 0.0
+        self._w_rad_s = 0.0
+        self._x_m = self._y_m = self._theta_rad = 0.0
+        self._gyro_heading_rad = 0.0  # the gyro's own heading since power-on (not moved by set_pose)
+        self._left_m = self._right_m = 0.0  # distance each wheel has rolled, for the encoders
+        self._gyro_phase = 0.0
+        self._gains = p.ControllerInfo(
+            0, p.SetControllerGain.DEFAULT_P, p.SetControllerGain.DEFAULT_I, p.SetControllerGain.DEFAULT_D
+        )
+        self.outputs = p.GeneralPurposeOutput.DEFAULT
+        self.last_sound: p.Record | None = None
+        self.commands_received = 0
+
+        self._bumper = self._cliff = self._wheel_drop = 0
+        self._buttons_until: dict[int, float] = {}  # button bit -> emulated time it is released
+        self._corrupt_remaining = 0
+        self._silent = False
+
+    # ---- lifecycle -----------------------------------------------------------------------------------
+
+    def start(self) -> KobukiEmulator:
+        with self._lock:
+            self._open_pty()
+        if not self.stepped:
+            self._closing.clear()
+            self._thread = threading.Thread(target=self._run_real_time, name="kobuki-emulator", daemon=True)
+            self._thread.start()
+        return self
+
+    def close(self) -> None:
+        self._closing.set()
+        if self._thread is not None:
+            self._thread.join()
+            self._thread = None
+        with self._lock:
+            self._close_pty()
+
+    def __enter__(self) -> KobukiEmulator:
+        return self.start()
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    @property
+    def path(self) -> str:
+        """What a driver opens: the stable link if one was asked for, else the current pty slave."""
+        return self.link or self._slave_path or ""
+
+    @property
+    def connected(self) -> bool:
+        return self._master_fd is not None
+
+    def _open_pty(self) -> None:
+        master, slave = os.openpty()
+        tty.setraw(slave)
+        os.set_blocking(master, False)
+        # Holding the slave open keeps the pty alive (and its raw settings) between driver sessions.
+        self._master_fd, self._slave_fd = master, slave
+        self._slave_path = os.ttyname(slave)
+        self._parser = p.StreamParser()
+        if self.link:
+            temporary = f"{self.link}.{os.getpid()}.tmp"
+            if os.path.lexists(temporary):
+                os.unlink(temporary)
+            os.symlink(self._slave_path, temporary)
+            os.replace(temporary, self.link)
+
+    def _close_pty(self) -> None:
+        if self.link and os.path.islink(self.link):
+            os.unlink(self.link)
+        for fd in (self._master_fd, self._slave_fd):
+            if fd is not None:
+                os.close(fd)
+        self._master_fd = self._slave_fd = None
+
+    def disconnect(self) -> None:
+        """The cable is pulled: the pty (and the link) disappear; the driver's reads fail."""
+        with self._lock:
+            self._close_pty()
+
+    def reconnect(self) -> None:
+        """The cable is back: a new pty, and the link points at it."""
+        with self._lock:
+            if self._master_fd is None:
+                self._open_pty()
+
+    # ---- state and faults ----------------------------------------------------------------------------
+
+    @property
+    def time_s(self) -> float:
+        """Emulated time since start."""
+        return self._time_s
+
+    @property
+    def pose(self) -> tuple[float, float, float]:
+        """Ground truth (x_m, y_m, theta_rad) of the robot's centre."""
+        with self._lock:
+            return self._x_m, self._y_m, self._theta_rad
+
+    def set_pose(self, x_m: float, y_m: float, theta_rad: float) -> None:
+        with self._lock:
+            self._x_m, self._y_m, self._theta_rad = x_m, y_m, theta_rad
+
+    @property
+    def commanded(self) -> tuple[int, int]:
+        """The last base-control command received: (speed_mm_s, radius_mm)."""
+        return self._commanded
+
+    @property
+    def velocity(self) -> tuple[float, float]:
+        """The robot's actual (v_m_s, w_rad_s), after the acceleration limits."""
+        return self._v_m_s, self._w_rad_s
+
+    def press_button(self, n: int, duration_s: float = 0.1) -> None:
+        """Hold button Bn (0, 1 or 2) for duration_s of emulated time."""
+        with self._lock:
+            self._buttons_until[1 << n] = self._time_s + duration_s
+
+    def set_bumper(self, mask: int) -> None:
+        """0x01 right, 0x02 centre, 0x04 left; held until changed."""
+        self._bumper = mask
+
+    def set_cliff(self, mask: int) -> None:
+        """0x01 right, 0x02 centre, 0x04 left; held until changed."""
+        self._cliff = mask
+
+    def set_wheel_drop(self, mask: int) -> None:
+        """0x01 right, 0x02 left; held until changed."""
+        self._wheel_drop = mask
+
+    def inject_garbage(self, data: bytes) -> None:
+        """Write raw bytes into the feedback stream now."""
+        with self._lock:
+            self._write(data)
+
+    def corrupt_next(self, n: int = 1) -> None:
+        """Send the next n feedback packets with a wrong checksum."""
+        with self._lock:
+            self._corrupt_remaining += n
+
+    def silence(self, on: bool = True) -> None:
+        """Stop (or resume) all output while still obeying commands."""
+        self._silent = on
+
+    # ---- time ----------------------------------------------------------------------------------------
+
+    def step(self, dt_s: float) -> None:
+        """Read pending commands, then advance dt_s of emulated time, emitting the packets due."""
+        with self._lock:
+            self._read_commands()
+            end_s = self._time_s + max(0.0, dt_s)
+            while (self._packets_emitted + 1) * FEEDBACK_PERIOD_S <= end_s + _TIME_EPSILON_S:
+                due_s = (self._packets_emitted + 1) * FEEDBACK_PERIOD_S
+                self._integrate(due_s - self._time_s)
+                self._packets_emitted += 1
+                self._emit_feedback()
+            self._integrate(end_s - self._time_s)
+
+    def _run_real_time(self) -> None:
+        last = self._clock()
+        while not self._closing.is_set():
+            with self._lock:
+                master = self._master_fd
+                wait_s = (self._packets_emitted + 1) * FEEDBACK_PERIOD_S - self._time_s
+            wait_s = min(max(wait_s, 0.0), FEEDBACK_PERIOD_S)
+            if master is None:
+                self._closing.wait(wait_s)
+            else:
+                try:  # wake early for commands, so that they take effect (and get answers) at once
+                    select.select([master], [], [], wait_s)
+                except (OSError, ValueError):  # closed by disconnect() meanwhile
+                    self._closing.wait(0.005)
+            now = self._clock()
+            self.step(now - last)
+            last = now
+
+    def _integrate(self, dt_s: float) -> None:
+        if dt_s <= 0.0:
+            self._time_s += max(dt_s, 0.0)
+            return
+        target_v, target_w = speed_radius_to_velocity(*self._commanded)
+        limits = self.accel_limits
+        if limits is None:
+            v, w = target_v, target_w
+        else:
+            v = _approach(
+                self._v_m_s, target_v, limits.linear_accel_m_s2 * dt_s, limits.linear_decel_m_s2 * dt_s
+            )
+            w = _approach(
+                self._w_rad_s,
+                target_w,
+                limits.angular_accel_rad_s3 * dt_s,
+                limits.angular_decel_rad_s3 * dt_s,
+            )
+        theta = self._theta_rad
+        if abs(w) > 1e-9:  # an exact arc of radius v / w
+            self._x_m += v / w * (math.sin(theta + w * dt_s) - math.sin(theta))
+            self._y_m -= v / w * (math.cos(theta + w * dt_s) - math.cos(theta))
+        else:
+            self._x_m += v * math.cos(theta) * dt_s
+            self._y_m += v * math.sin(theta) * dt_s
+        self._theta_rad = math.remainder(theta + w * dt_s, math.tau)
+        self._gyro_heading_rad = math.remainder(self._gyro_heading_rad + w * dt_s, math.tau)
+        self._left_m += (v - w * WHEELBASE_M / 2) * dt_s
+        self._right_m += (v + w * WHEELBASE_M / 2) * dt_s
+        self._v_m_s, self._w_rad_s = v, w
+        self._time_s += dt_s
+
+    # ---- wire ----------------------------------------------------------------------------------------
+
+    def _write(self, data: bytes) -> None:
+        if self._master_fd is None or self._silent:
+            return
+        try:
+            os.write(self._master_fd, data)
+        except OSError:  # nobody reading and the pty buffer is full: the bytes are lost, as on a wire
+            pass
+
+    def _read_commands(self) -> None:
+        if self._master_fd is None:
+            return
+        while True:
+            try:
+                data = os.read(self._master_fd, 4096)
+            except OSError:  # BlockingIOError: nothing pending
+                return
+            if not data:
+                return
+            for payload in self._parser.feed(data):
+                for record in p.decode_commands(payload):
+                    self._obey(record)
+
+    def _obey(self, command: p.Record) -> None:
+        self.commands_received += 1
+        if isinstance(command, p.BaseControl):
+            self._commanded = (command.speed_mm_s, command.radius_mm)
+        elif isinstance(command, p.RequestExtra):
+            self._answer_request(command.flags)
+        elif isinstance(command, p.GeneralPurposeOutput):
+            self.outputs = command.flags
+        elif isinstance(command, p.SetControllerGain):
+            self._gains = p.ControllerInfo(command.gain_type, command.p, command.i, command.d)
+        elif isinstance(command, p.GetControllerGain):
+            self._write(p.encode(self._gains))
+        elif isinstance(command, p.Sound | p.SoundSequence):
+            self.last_sound = command
+
+    def _answer_request(self, flags: int) -> None:
+        records: list[p.Record] = []
+        if flags & p.RequestExtra.HARDWARE_VERSION:
+            major, minor, patch = self.hardware_version
+            records.append(p.HardwareVersion(patch, minor, major))
+        if flags & p.RequestExtra.FIRMWARE_VERSION:
+            major, minor, patch = self.firmware_version
+            records.append(p.FirmwareVersion(patch, minor, major))
+        if flags & p.RequestExtra.UDID:
+            records.append(p.UniqueDeviceId(*self.udid))
+        if records:
+            self._write(p.encode(*records))
+
+    def _emit_feedback(self) -> None:
+        now = self._time_s
+        buttons = 0
+        for bit, until in list(self._buttons_until.items()):
+            if now < until:
+                buttons |= bit
+            else:
+                del self._buttons_until[bit]
+        left_speed = self._v_m_s - self._w_rad_s * WHEELBASE_M / 2
+        right_speed = self._v_m_s + self._w_rad_s * WHEELBASE_M / 2
+        basic = p.BasicSensorData(
+            timestamp_ms=round(now * 1000) & 0xFFFF,
+            bumper=self._bumper,
+            wheel_drop=self._wheel_drop,
+            cliff=self._cliff,
+            left_encoder=round(self._left_m * TICKS_PER_M) & 0xFFFF,
+            right_encoder=round(self._right_m * TICKS_PER_M) & 0xFFFF,
+            left_pwm=max(-100, min(100, round(left_speed / 0.7 * 100))),
+            right_pwm=max(-100, min(100, round(right_speed / 0.7 * 100))),
+            buttons=buttons,
+            charger=p.BasicSensorData.DISCHARGING,
+            battery=max(0, min(255, round(self.battery_v * 10))),
+            overcurrent=0,
+        )
+        self._gyro_phase += GYRO_RATE_HZ * FEEDBACK_PERIOD_S
+        samples = min(3, max(2, int(self._gyro_phase)))
+        self._gyro_phase -= samples
+        # Sensor axes: robot x = -y_raw, y = x_raw, z = z_raw; the robot turns about z only.
+        z_raw = _int16(math.degrees(self._w_rad_s) / p.GYRO_DEG_S_PER_DIGIT)
+        floor, drop = 2400, 40  # cliff ADC counts over the floor and over an edge
+        packet = p.encode(
+            basic,
+            p.DockingIR(0, 0, 0),
+            p.Inertial(
+                angle=_int16(math.degrees(self._gyro_heading_rad) * 100),
+                angle_rate=_int16(math.degrees(self._w_rad_s) * 100),
+            ),
+            p.CliffADC(*(drop if self._cliff & bit else floor for bit in (0x01, 0x02, 0x04))),
+            p.Current(min(255, 5 + round(abs(left_speed) * 60)), min(255, 5 + round(abs(right_speed) * 60))),
+            p.RawGyro(self._packets_emitted & 0xFF, ((0, 0, z_raw),) * samples),
+            p.GeneralPurposeInput(0),
+        )
+        if self._corrupt_remaining > 0:
+            self._corrupt_remaining -= 1
+            packet = packet[:-1] + bytes((packet[-1] ^ 0xFF,))
+        self._write(packet)
