@@ -34,48 +34,59 @@ CSV_FIELDS = ("episode", "reward", "steps", "progress", "finished", "segments")
 
 # --- training tracks (domain randomisation) -----------------------------------------------------------
 def random_track_specs(rng: np.random.Generator, count: int) -> list[str]:
-    """Two-segment tracks unlike the paper's: radii 4..16, turns up to 150 degrees, 10..20 pairs."""
+    """Two-segment tracks unlike the paper's: inner radii 4..16, turns up to 180 degrees, 8..20 pairs."""
     specs = []
     for _ in range(count):
         parts = []
         for _ in range(2):
-            angle = int(rng.choice([-1, 1]) * rng.integers(0, 11) * 15)
+            angle = int(rng.choice([-1, 1]) * rng.integers(0, 13) * 15)
             radius = float(np.round(rng.uniform(4.0, 16.0), 1))
-            pairs = int(rng.integers(10, 21))
+            pairs = int(rng.integers(8, 21))
             parts.append(f"{angle}@{radius:g}x{pairs}" if angle else f"0x{pairs}")
         specs.append(",".join(parts))
     return specs
 
 
+# The "randomised" training set-up: (share of the robots, tracks, camera, detection noise per unit of
+# distance, dropout, track width). "paper" tracks are two random paper segments per episode, "other"
+# ones random_track_specs. Each group changes a few things at a time.
+RANDOMISED_GROUPS = (
+    (0.25, "paper", "paper", 0.0, 0.0, 2.0),
+    (0.125, "paper", "paper", 0.05, 0.15, 2.0),
+    (0.125, "paper", "d435", 0.0, 0.0, 2.0),
+    (0.25, "other", "paper", 0.0, 0.0, 2.0),
+    (0.125, "other", "d435", 0.03, 0.1, 2.0),
+    (0.125, "other", "paper", 0.03, 0.1, 1.5),
+)
+
+
 def make_training_sims(config, noise: bool, seed: int) -> list:
-    """The simulators of a run: (BatchSim, group name) pairs whose robots together are config.num_envs.
+    """The simulators of a run: BatchSims whose robots together are config.num_envs.
 
     "paper": one simulator of the paper's training (two random paper segments per episode).
-    "randomised": half the robots on the paper's tracks, the rest split over groups that change one or
-    two things at a time: other radii / angles / pair counts, narrower and wider tracks, the D435's
-    narrower field of view, and detection noise with dropout. `noise` turns on track noise (marker
-    positions and angles) everywhere.
+    "randomised": the robots split over RANDOMISED_GROUPS. `noise` turns on track noise (marker
+    positions and angles displaced per episode) everywhere.
     """
-    from offline.sim import BatchSim
+    from offline.sim import CAMERA_PRESETS, BatchSim
 
     common = dict(track_noise=noise, max_steps=config.max_steps, autoreset=True)
     if config.tracks == "paper":
-        return [(BatchSim(config.num_envs, camera=config.camera, seed=seed, **common), "paper")]
+        return [BatchSim(config.num_envs, camera=config.camera, seed=seed, **common)]
     if config.tracks != "randomised":
         raise ConfigError(f"unknown training track set-up {config.tracks!r} (expected paper or randomised)")
     rng = np.random.default_rng(seed)
-    n = config.num_envs
-    groups = [
-        ("paper", n // 2, dict(camera=config.camera)),
-        ("other-geometry", n // 8, dict(tracks=random_track_specs(rng, 400))),
-        ("narrow-wide", n // 8, dict(tracks=random_track_specs(rng, 400), width=1.5)),
-        ("d435", n // 8, dict(camera="d435")),
-    ]
-    groups.append(("detection-noise", n - sum(count for _, count, _ in groups), dict(camera="noisy")))
+    counts = [int(round(share * config.num_envs)) for share, *_ in RANDOMISED_GROUPS]
+    counts[0] += config.num_envs - sum(counts)
     sims = []
-    for i, (name, count, options) in enumerate(groups):
-        if count > 0:
-            sims.append((BatchSim(count, seed=seed + 1000 * i, **common, **options), name))
+    for i, (count, (_, tracks, camera, noise_per_unit, dropout, width)) in enumerate(
+        zip(counts, RANDOMISED_GROUPS, strict=True)
+    ):
+        if count <= 0:
+            continue
+        model = replace(CAMERA_PRESETS[camera], noise_per_unit=noise_per_unit, dropout=dropout)
+        specs = None if tracks == "paper" else random_track_specs(rng, 300)
+        sims.append(BatchSim(count, tracks=specs, track_assignment="random", camera=model, width=width,
+                             seed=seed + 1000 * i, **common))
     return sims
 
 
@@ -180,7 +191,7 @@ def train(algo: str, *, preset: str = "fast", noise: bool = False, episodes: int
     angular_velocity = ALGORITHMS[algo].angular_velocity
     # A resumed run must not replay the same episodes: derive the simulators' seed from the progress.
     sims = make_training_sims(config, noise, seed=seed * 7919 + len(episode_log))
-    observations = [sim.reset() for sim, _ in sims]
+    observations = [sim.reset() for sim in sims]
     sizes = [len(o) for o in observations]
     update_credit = 0.0
     next_checkpoint = (len(episode_log) // CHECKPOINT_EVERY_EPISODES + 1) * CHECKPOINT_EVERY_EPISODES
@@ -197,7 +208,8 @@ def train(algo: str, *, preset: str = "fast", noise: bool = False, episodes: int
         obs = np.concatenate(observations)
         actions = agent.act(obs, explore=True, episodes_done=len(episode_log))
         split_actions = np.split(actions, np.cumsum(sizes)[:-1])
-        for g, (sim, _) in enumerate(sims):
+        for g, sim in enumerate(sims):
+            specs = sim.track_specs
             next_obs, rewards, terminated, truncated, info = sim.step(angular_velocity(split_actions[g]))
             done = terminated | truncated
             final_obs = np.where(done[:, None], info["final_obs"], next_obs)
@@ -211,7 +223,7 @@ def train(algo: str, *, preset: str = "fast", noise: bool = False, episodes: int
                     "steps": int(info["episode_steps"][i]),
                     "progress": round(float(info["progress"][i]), 4),
                     "finished": int(info["finished"][i]),
-                    "segments": str(info["track"][i]) if "track" in info else "",
+                    "segments": specs[i],
                 })
         total_env_steps += len(obs)
         if agent.learning(len(episode_log)):
