@@ -72,12 +72,16 @@ def refine_corners_on_edges(
     1-3 % too long distance. Edges do not have that bias: along each side, ``samples`` profiles across
     the edge (within 0.45 of a bit cell, so no neighbouring edge enters) locate the dark-to-bright
     step at its gradient centroid; a total-least-squares line through those points per side, and the
-    intersection of neighbouring lines, give the corners. A side with too little contrast, or corners
-    that would move more than 2 px, keep ArUco's corners.
+    intersection of neighbouring lines, give the corners. A marker with a side of too little contrast,
+    or with corners that would move more than half a bit cell (at least 2 px), keeps ArUco's corners.
     """
     corners = np.asarray(corners, dtype=np.float64).reshape(-1, 4, 2)
     refined = corners.copy()
     grey = grey.astype(np.float32)
+    # ArUco's corners can be off by a pixel or two; further than half a bit cell is another edge.
+    max_shift = np.maximum(
+        2.0, 0.5 * np.linalg.norm(np.roll(corners, -1, axis=1) - corners, axis=2).min(axis=1) / cells
+    )
     along = np.linspace(0.2, 0.8, samples)  # stay clear of the corners themselves
     across = np.linspace(-1.0, 1.0, 17)  # profile positions, in units of the search half-width
     for _ in range(passes):
@@ -122,7 +126,7 @@ def refine_corners_on_edges(
             np.all(count >= 4, axis=1)
             & np.all(solvable, axis=1)
             & np.all(np.isfinite(candidate), axis=(1, 2))
-            & (np.max(np.linalg.norm(candidate - corners, axis=2), axis=1) < 2.0)
+            & (np.max(np.linalg.norm(candidate - corners, axis=2), axis=1) < max_shift)
         )
         refined = np.where(ok[:, None, None], candidate, refined)
     return refined
@@ -172,7 +176,7 @@ class MarkerDetector:
             )
         grey = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY) if image.ndim == 3 else image
         corners, ids, _ = self._detector.detectMarkers(grey)
-        if ids is None:
+        if ids is None or len(ids) == 0:
             return [], np.zeros(0, dtype=np.int64)
         corners = np.array([c.reshape(4, 2) for c in corners], dtype=np.float64)
         ids = ids.reshape(-1).astype(np.int64)
