@@ -1,0 +1,287 @@
+"""The Kobuki serial driver: one I/O thread, the latest record of each kind, and a command keepalive.
+
+The firmware keeps executing the last base command forever, so the driver is what makes motion safe:
+
+- the current command is re-sent at ``keepalive_hz`` (50 Hz, like kobuki_core after every packet);
+- a command not refreshed by ``set_velocity`` within ``command_timeout_s`` becomes zero by itself;
+- ``stop()`` sends zero at once and holds it; ``close()`` sends zero before closing the port.
+
+The link is alive while valid packets keep arriving (none for ``link_timeout_s`` means dead). Serial
+faults never escape the I/O thread: the driver drops the port, commands nothing, and reopens the same
+path every ``reconnect_interval_s`` until the device is back. All times are read from ``clock``
+(time.monotonic by default, a virtual clock in software-in-the-loop runs).
+"""
+
+from __future__ import annotations
+
+import errno
+import math
+import threading
+import time
+from collections.abc import Callable
+
+import serial
+
+from kobuki import protocol as p
+from kobuki.errors import KobukiError
+from kobuki.kinematics import Odometry, OdometryState, velocity_to_speed_radius
+
+BAUD_RATE = 115200
+REQUEST_INTERVAL_S = 0.5  # resend the version request this often while waiting for the answer
+READ_TIMEOUT_S = 0.01  # the I/O thread wakes at least this often to keep the keepalive on time
+WRITE_TIMEOUT_S = 0.1  # a full output buffer drops a command instead of blocking the caller
+SUPPORTED_FIRMWARE_MAJOR = 1
+
+
+class KobukiDriver:
+    def __init__(
+        self,
+        port: str = "/dev/kobuki",
+        *,
+        command_timeout_s: float = 0.6,
+        link_timeout_s: float = 0.2,
+        clock: Callable[[], float] = time.monotonic,
+        connect_timeout_s: float = 2.0,
+        keepalive_hz: float = 50.0,
+        reconnect_interval_s: float = 0.25,
+    ) -> None:
+        self.port = port
+        self.command_timeout_s = command_timeout_s
+        self.link_timeout_s = link_timeout_s
+        self.clock = clock
+        self.connect_timeout_s = connect_timeout_s
+        self.keepalive_period_s = 1.0 / keepalive_hz
+        self.reconnect_interval_s = reconnect_interval_s
+
+        self._serial: serial.Serial | None = None
+        self._io_lock = threading.Lock()  # guards the port: writes from any thread, reopen and close
+        self._state_lock = threading.Lock()  # guards the command and the odometry
+        self._thread: threading.Thread | None = None
+        self._closing = threading.Event()
+        self._firmware_seen = threading.Event()
+        self._parser = p.StreamParser()
+        self._latest: dict[str, tuple[p.Record, float]] = {}
+        self._last_packet_t: float | None = None
+        self._odometry = Odometry()
+        self._command = (0, 0)
+        self._command_t = 0.0
+        self._last_sent_t = -math.inf
+        self._refused_firmware: p.FirmwareVersion | None = None
+        self.reconnects = 0
+        self.watchdog_stops = 0
+
+    # ---- lifecycle -----------------------------------------------------------------------------------
+
+    def open(self) -> KobukiDriver:
+        """Open the port, check the firmware, start streaming the (zero) command.
+
+        Raises KobukiError: missing port, permission denied, no answer within connect_timeout_s, or a
+        firmware major version other than 1."""
+        self._serial = self._open_port()
+        self._closing.clear()
+        self._thread = threading.Thread(target=self._run, name="kobuki-driver", daemon=True)
+        self._thread.start()
+        deadline = time.monotonic() + self.connect_timeout_s
+        while not self._firmware_seen.is_set():
+            self.send(p.RequestExtra(p.RequestExtra.ALL))
+            remaining = deadline - time.monotonic()
+            if remaining <= 0 or self._firmware_seen.wait(min(REQUEST_INTERVAL_S, remaining)):
+                break
+        if not self._firmware_seen.is_set():
+            self._shutdown()
+            raise KobukiError(
+                f"no answer from a Kobuki on {self.port} within {self.connect_timeout_s:g} s "
+                "(is the base switched on, and is this its port?)"
+            )
+        if self._refused_firmware is not None:
+            self._shutdown()
+            raise KobukiError(
+                f"Kobuki firmware {self._refused_firmware.text} on {self.port} is not supported: "
+                f"this driver needs firmware {SUPPORTED_FIRMWARE_MAJOR}.x"
+            )
+        return self
+
+    def close(self) -> None:
+        """Send zero, then close the port and stop the I/O thread."""
+        with self._state_lock:
+            self._command = (0, 0)
+        self._send_command()
+        self._shutdown()
+
+    def __enter__(self) -> KobukiDriver:
+        return self.open()
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def _shutdown(self) -> None:
+        self._closing.set()
+        if self._thread is not None and self._thread is not threading.current_thread():
+            self._thread.join()
+        self._thread = None
+        self._drop_port()
+
+    def _open_port(self) -> serial.Serial:
+        try:
+            return serial.Serial(
+                self.port,
+                BAUD_RATE,
+                bytesize=serial.EIGHTBITS,
+                parity=serial.PARITY_NONE,
+                stopbits=serial.STOPBITS_ONE,
+                xonxoff=False,
+                rtscts=False,
+                dsrdtr=False,
+                timeout=READ_TIMEOUT_S,
+                write_timeout=WRITE_TIMEOUT_S,
+            )
+        except (serial.SerialException, OSError) as exc:
+            code = getattr(exc, "errno", None)
+            if code == errno.ENOENT:
+                raise KobukiError(
+                    f"no device at {self.port}: is the Kobuki switched on and plugged in? "
+                    "(systemd/60-kobuki.rules makes /dev/kobuki; or pass the port, e.g. /dev/ttyUSB0)"
+                ) from None
+            if code in (errno.EACCES, errno.EPERM):
+                raise KobukiError(
+                    f"permission denied opening {self.port}: add your user to the dialout group "
+                    "(sudo usermod -aG dialout $USER, then log in again) or install "
+                    "systemd/60-kobuki.rules into /etc/udev/rules.d/"
+                ) from None
+            raise KobukiError(f"cannot open {self.port}: {exc}") from None
+
+    def _drop_port(self) -> None:
+        with self._io_lock:
+            port, self._serial = self._serial, None
+        if port is not None:
+            try:
+                port.close()
+            except (serial.SerialException, OSError):
+                pass
+        with self._state_lock:
+            self._odometry.rebase()  # another session's encoders are a new baseline, not motion
+        self._parser = p.StreamParser()
+
+    # ---- commands ------------------------------------------------------------------------------------
+
+    def set_velocity(self, v_m_s: float, w_rad_s: float) -> None:
+        """Command (v m/s, w rad/s): sent at once, then kept alive until not refreshed for
+        command_timeout_s."""
+        if not (math.isfinite(v_m_s) and math.isfinite(w_rad_s)):
+            raise ValueError(f"velocity must be finite, got v={v_m_s} w={w_rad_s}")
+        with self._state_lock:
+            self._command = velocity_to_speed_radius(v_m_s, w_rad_s)
+            self._command_t = self.clock()
+        self._send_command()
+
+    def stop(self) -> None:
+        """Zero velocity at once, held until the next set_velocity."""
+        with self._state_lock:
+            self._command = (0, 0)
+        self._send_command()
+
+    @property
+    def last_command(self) -> tuple[int, int]:
+        """The base command being streamed: (speed_mm_s, radius_mm)."""
+        return self._command
+
+    def send(self, *records: p.Record) -> bool:
+        """Write command records now; False when there is no port (or its buffer is full)."""
+        with self._io_lock:
+            port = self._serial
+            if port is None:
+                return False
+            try:
+                port.write(p.encode(*records))
+                return True
+            except serial.SerialTimeoutException:
+                return False
+            except (serial.SerialException, OSError, TypeError, AttributeError):
+                return False  # the I/O thread notices the fault on its next read and reconnects
+
+    def _send_command(self) -> None:
+        with self._state_lock:
+            now = self.clock()
+            if self._command != (0, 0) and now - self._command_t > self.command_timeout_s:
+                self._command = (0, 0)
+                self.watchdog_stops += 1
+            speed, radius = self._command
+            self._last_sent_t = now
+        if self._refused_firmware is None:
+            self.send(p.BaseControl(speed, radius))
+
+    # ---- feedback ------------------------------------------------------------------------------------
+
+    @property
+    def connected(self) -> bool:
+        return self._serial is not None
+
+    @property
+    def alive(self) -> bool:
+        """Whether a valid packet arrived within link_timeout_s."""
+        last = self._last_packet_t
+        return self.connected and last is not None and self.clock() - last < self.link_timeout_s
+
+    def latest(self, name: str) -> tuple[p.Record, float] | None:
+        """The newest record of a sub-payload kind (e.g. "basic_sensor_data") and its receive time."""
+        return self._latest.get(name)
+
+    @property
+    def odometry(self) -> OdometryState:
+        """Wheel odometry since open: (x_m, y_m, theta_rad, v_m_s, w_rad_s)."""
+        with self._state_lock:
+            return self._odometry.state
+
+    @property
+    def parser_stats(self) -> p.ParserStats:
+        return self._parser.stats
+
+    def _on_packet(self, payload: bytes) -> None:
+        now = self.clock()
+        records = p.decode_feedback(payload)
+        for name, record in records.items():
+            self._latest[name] = (record, now)
+        self._last_packet_t = now
+        basic = records.get("basic_sensor_data")
+        if basic is not None:
+            with self._state_lock:
+                self._odometry.update(basic.left_encoder, basic.right_encoder, basic.timestamp_ms)
+        firmware = records.get("firmware_version")
+        if firmware is not None:
+            refused = firmware.major != SUPPORTED_FIRMWARE_MAJOR
+            self._refused_firmware = firmware if refused else None
+            if refused:
+                self.stop()
+            self._firmware_seen.set()
+
+    # ---- the I/O thread ------------------------------------------------------------------------------
+
+    def _run(self) -> None:
+        while not self._closing.is_set():
+            port = self._serial
+            if port is None:
+                self._reconnect()
+                continue
+            try:
+                data = port.read(port.in_waiting or 1)
+            except (serial.SerialException, OSError, TypeError, AttributeError):
+                # Cable pulled or device gone (pyserial raises a SerialException or, when the port is
+                # closed underneath it, assorted errors): drop it and start looking for it again.
+                self._drop_port()
+                continue
+            for payload in self._parser.feed(data):
+                self._on_packet(payload)
+            if self._firmware_seen.is_set() and self.clock() - self._last_sent_t >= self.keepalive_period_s:
+                self._send_command()
+
+    def _reconnect(self) -> None:
+        if self._closing.wait(self.reconnect_interval_s):
+            return
+        try:
+            port = self._open_port()
+        except KobukiError:
+            return
+        with self._io_lock:
+            self._serial = port
+        self.reconnects += 1
+        self.send(p.RequestExtra(p.RequestExtra.ALL))

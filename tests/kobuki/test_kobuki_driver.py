@@ -1,0 +1,147 @@
+"""The driver against the emulator over a real pty (real time): commands, odometry, keepalive, faults."""
+
+from __future__ import annotations
+
+import os
+import time
+
+import pytest
+
+from kobuki.driver import KobukiDriver
+from kobuki.emulator import KobukiEmulator
+from kobuki.errors import KobukiError
+
+
+def wait_for(condition, timeout_s: float = 5.0, what: str = "condition") -> None:
+    deadline = time.monotonic() + timeout_s
+    while not condition():
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out waiting for {what}")
+        time.sleep(0.005)
+
+
+@pytest.fixture
+def emulator(tmp_path):
+    with KobukiEmulator(link=str(tmp_path / "kobuki"), accel_limits=False) as emu:
+        yield emu
+
+
+@pytest.fixture
+def driver(emulator):
+    with KobukiDriver(emulator.path) as drv:
+        yield drv
+
+
+def test_open_reads_versions_and_streams_feedback(driver, emulator):
+    firmware, _ = driver.latest("firmware_version")
+    assert firmware.major == 1
+    assert driver.latest("unique_device_id")[0].udid0 == emulator.udid[0]
+    wait_for(lambda: driver.alive and driver.latest("basic_sensor_data"), what="sensor data")
+    record, t_received = driver.latest("basic_sensor_data")
+    assert record.battery_v == pytest.approx(emulator.battery_v)
+    assert t_received <= time.monotonic()
+    assert driver.latest("raw_gyro") is not None and driver.latest("inertial") is not None
+
+
+def test_commands_reach_the_emulator_and_odometry_follows(driver, emulator):
+    driver.set_velocity(0.25, 0.0)
+    assert driver.last_command == (250, 0)
+    wait_for(lambda: emulator.commanded == (250, 0), what="command at the emulator")
+    deadline = time.monotonic() + 0.8
+    while time.monotonic() < deadline:  # the caller refreshes well within the command timeout
+        driver.set_velocity(0.25, 0.0)
+        time.sleep(0.1)
+    driver.set_velocity(0.0, 1.5)
+    time.sleep(0.3)
+    driver.stop()
+    wait_for(lambda: emulator.commanded == (0, 0), what="stop at the emulator")
+    assert driver.last_command == (0, 0)
+    moved_at = emulator.time_s
+    wait_for(lambda: emulator.time_s > moved_at + 0.1, what="packets after stopping")
+    x, y, theta = emulator.pose
+    assert x > 0.15 and theta > 0.2
+    odometry = driver.odometry
+    assert (odometry.x_m, odometry.y_m, odometry.theta_rad) == pytest.approx((x, y, theta), abs=0.01)
+    assert odometry.v_m_s == pytest.approx(0.0, abs=1e-6)
+
+
+def test_keepalive_resends_and_the_timeout_stops_the_wheels(emulator):
+    with KobukiDriver(emulator.path, command_timeout_s=0.3) as driver:
+        driver.set_velocity(0.1, 0.0)
+        wait_for(lambda: emulator.commanded == (100, 0), what="command at the emulator")
+        received = emulator.commands_received
+        wait_for(lambda: emulator.commands_received > received + 3, what="keepalive resends")
+        assert emulator.commanded == (100, 0)
+        wait_for(lambda: emulator.commanded == (0, 0), what="watchdog zero")  # never refreshed
+        assert driver.last_command == (0, 0)
+        assert driver.watchdog_stops == 1
+        wait_for(lambda: emulator.velocity == (0.0, 0.0), what="wheels stopped")
+
+
+def test_close_sends_zero(emulator):
+    driver = KobukiDriver(emulator.path).open()
+    driver.set_velocity(0.2, 0.0)
+    wait_for(lambda: emulator.commanded == (200, 0), what="command at the emulator")
+    driver.close()
+    wait_for(lambda: emulator.commanded == (0, 0), what="zero after close")
+    assert not driver.connected
+
+
+def test_a_pulled_link_recovers(driver, emulator):
+    wait_for(lambda: driver.alive, what="link alive")
+    emulator.disconnect()
+    wait_for(lambda: not driver.alive and not driver.connected, what="link dead")
+    driver.set_velocity(0.1, 0.0)  # commands nothing, raises nothing
+    emulator.reconnect()
+    wait_for(lambda: driver.alive, what="link back")
+    assert driver.reconnects == 1
+    driver.set_velocity(0.15, 0.0)
+    wait_for(lambda: emulator.commanded == (150, 0), what="command after reconnect")
+    assert driver.latest("firmware_version")[1] > 0  # versions asked for again
+
+
+def test_silence_and_garbage(driver, emulator):
+    wait_for(lambda: driver.alive, what="link alive")
+    emulator.silence(True)
+    wait_for(lambda: not driver.alive, what="silent link dead")
+    assert driver.connected  # silence is not a pulled cable
+    emulator.silence(False)
+    emulator.inject_garbage(b"\xaa\x55\x30" + bytes(range(40)))
+    emulator.corrupt_next(3)
+    wait_for(lambda: driver.parser_stats.rejected_packets >= 3, what="refused packets")
+    wait_for(lambda: driver.alive, what="link alive again")
+
+
+def test_refuses_other_firmware(tmp_path):
+    with KobukiEmulator(firmware_version=(2, 0, 0)) as emulator:
+        with pytest.raises(KobukiError, match=r"firmware 2\.0\.0 .* needs firmware 1\.x"):
+            KobukiDriver(emulator.path).open()
+        assert emulator.commanded == (0, 0)
+
+
+def test_missing_port_and_no_answer(tmp_path):
+    with pytest.raises(KobukiError, match="no device at .*plugged in"):
+        KobukiDriver(str(tmp_path / "nothing")).open()
+    master, slave = os.openpty()  # a port where nothing answers
+    try:
+        with pytest.raises(KobukiError, match="no answer from a Kobuki on .* within 0.3 s"):
+            KobukiDriver(os.ttyname(slave), connect_timeout_s=0.3).open()
+    finally:
+        os.close(master)
+        os.close(slave)
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root opens any device")
+def test_permission_denied_hints_at_dialout_and_udev(tmp_path):
+    master, slave = os.openpty()
+    link = tmp_path / "locked"
+    os.symlink(os.ttyname(slave), link)
+    mode = os.stat(link).st_mode
+    try:
+        os.chmod(link, 0)
+        with pytest.raises(KobukiError, match="dialout.*60-kobuki.rules"):
+            KobukiDriver(str(link)).open()
+    finally:
+        os.chmod(link, mode)
+        os.close(master)
+        os.close(slave)
