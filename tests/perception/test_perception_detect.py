@@ -63,7 +63,10 @@ def test_degenerate_corners_give_no_pose(corners):
 def test_marker_on_the_left_has_negative_x(render_markers):
     # World +y is the robot's left at yaw 0; ids 1 (left) and 2 (right) as on the track.
     markers = Markers(
-        np.array([1, 2]), np.array([[2.0, 0.5], [2.0, -0.5]]), np.array([math.pi, math.pi]), np.array([0.3, 0.3])
+        np.array([1, 2]),
+        np.array([[2.0, 0.5], [2.0, -0.5]]),
+        np.array([math.pi, math.pi]),
+        np.array([0.3, 0.3]),
     )
     image, _ = render_markers(markers)
     by_id = {d.id: d for d in MarkerDetector(D435_640X480).detect(image)}
@@ -167,5 +170,7 @@ def test_renderer_and_detector_agree_on_a_distorted_camera(render_markers, one_m
 
 
 def test_marker_renderer_accepts_plain_arrays():
-    renderer = MarkerRenderer(Markers(np.array([4]), np.array([[1.0, 0.0]]), np.array([math.pi]), np.array([0.3])))
+    renderer = MarkerRenderer(
+        Markers(np.array([4]), np.array([[1.0, 0.0]]), np.array([math.pi]), np.array([0.3]))
+    )
     assert renderer.render((0.0, 0.0, 0.0)).shape == (480, 640, 3)
