@@ -70,6 +70,30 @@ class MonotonicClock:
             time.sleep(delay)
 
 
+class VirtualClock:
+    """Virtual seconds for tests and benchmarks: time moves only when the daemon sleeps.
+
+    With ``follow_compute`` the time spent computing between sleeps (perf_counter) also passes, so
+    a slow cycle is late on virtual time exactly as it would be on the robot, and deadline misses
+    count; sleeps are skipped either way.
+    """
+
+    def __init__(self, start_s: float = 0.0, *, follow_compute: bool = False):
+        self._t = float(start_s)
+        self._follow = follow_compute
+        self._mark = time.perf_counter()
+
+    def now(self) -> float:
+        if self._follow:
+            mark = time.perf_counter()
+            self._t += mark - self._mark
+            self._mark = mark
+        return self._t
+
+    def sleep_until(self, t: float) -> None:
+        self._t = max(self.now(), float(t))
+
+
 @dataclass(frozen=True)
 class DeploymentSpeeds:
     """The speeds the robot drives at, from the policy's contract and the [drive] configuration."""

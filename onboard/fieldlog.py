@@ -69,7 +69,8 @@ class FieldLogWriter:
         stamp = time.strftime("%Y%m%dT%H%M%SZ", time.gmtime())
         safe = re.sub(r"[^A-Za-z0-9_.-]+", "_", label)
         for n in range(1000):
-            path = log_dir / f"run-{stamp}-{safe}{'' if n == 0 else f'-{n}'}.jsonl"
+            # a second run within the same second: run-STAMP.1-..., which sorts after run-STAMP-...
+            path = log_dir / f"run-{stamp}{'' if n == 0 else f'.{n}'}-{safe}.jsonl"
             try:
                 writer = cls(path, fsync=fsync)
                 break
