@@ -135,7 +135,11 @@ def export_module(module, out: str | Path, contract: C.PolicyContract, training:
             raise RacerError(f"onnx.checker refuses the exported graph: {str(exc).splitlines()[0]}") from None
         onnx.save(model, str(tmp))
 
-        policy = Policy(tmp)
+        try:
+            policy = Policy(tmp)
+        except ConfigError as exc:
+            message = str(exc).replace(str(tmp), str(out))
+            raise RacerError(f"the runtime refuses the exported graph: {message}") from None
         got = policy.outputs(obs).astype(np.float64)
         want = expected.astype(np.float64)
         diff = float(np.max(np.abs(got - want)))
