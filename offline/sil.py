@@ -1,0 +1,523 @@
+"""Software in the loop: the unchanged onboard daemon races the simulated track.
+
+The robot's own classes run as on the robot: the Daemon with its safety machine and field log, the
+MarkerDetector, the policy runtime and the KobukiDriver on a real serial device. What they talk to is
+the world of this module:
+
+- the Kobuki emulator (kobuki/emulator.py) in stepped mode on a pseudo-terminal, whose integrated wheel
+  motion is the robot's TRUE pose (metres; track units = metres / UNIT_LENGTH_M);
+- :class:`SimCamera`, a FrameSource whose ``latest()`` is the frame of the newest 30 fps tick at or
+  before the virtual now, rendered lazily by offline/render.py from the true pose at that tick;
+- :class:`VirtualClock`, the daemon's clock: ``sleep_until(t)`` advances the world to ``t`` instead of
+  waiting (or, with ``realtime``, also waits for the wall clock), so a lap runs many times faster than
+  real time and, cycle for cycle, the same every time;
+- the crash rule of the simulator: when the true distance from the robot to any marker is <=
+  CRASH_DISTANCE_UNITS, the world presses the emulator's bumper, the daemon stops on its own bumper
+  logic, and the run counts as crashed.
+
+Determinism across the serial line. The driver has real-time threads (a reader, a keepalive); the
+world hands over at two points so that nothing depends on thread timing:
+
+1. before integrating, the emulator must have read the command the daemon just sent: the world lets
+   the emulator read the pty (a zero-length step) until its commanded (speed, radius) is the driver's
+   last command;
+2. after the emulator wrote the feedback due in a step, the driver must have parsed it before the
+   daemon's next cycle reads it: the world waits until the driver's newest basic sensor record is
+   the emulator's newest packet.
+
+Both waits are bounded (a pulled link or a corrupted packet simply times out), and the driver runs on
+the virtual clock, so its link and command timeouts count virtual seconds.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from kobuki.emulator import FEEDBACK_PERIOD_S as EMULATOR_FEEDBACK_PERIOD_S
+from onboard import contract as C
+from onboard.camera import D435_640X480, Frame, FrameSource, Intrinsics
+from onboard.config import from_dict
+from onboard.errors import ConfigError
+
+CAMERA_FPS = 30.0  # the D435 colour stream
+# Wall-clock bounds of the two hand-overs with the driver's threads (see the module docstring). They
+# are only reached when a fault keeps bytes from arriving; normally each hand-over takes microseconds.
+HANDOVER_TIMEOUT_S = 0.05
+HANDOVER_POLL_S = 0.0002
+
+
+# --- the clock --------------------------------------------------------------------------------------
+class VirtualClock:
+    """Virtual seconds; ``sleep_until(t)`` advances ``world`` to ``t``.
+
+    ``realtime`` paces virtual time to the wall clock (a lap then takes as long as on the robot).
+    ``now()`` is safe to call from other threads (the driver's): it reads one float.
+    """
+
+    def __init__(self, world: World | None = None, *, start_s: float = 0.0, realtime: bool = False):
+        self.world = world
+        self.realtime = realtime
+        self._now = float(start_s)
+        self._wall_origin: tuple[float, float] | None = None  # (virtual, wall) when pacing began
+
+    def now(self) -> float:
+        return self._now
+
+    def sleep_until(self, t: float) -> None:
+        if float(t) <= self._now:
+            return
+        if self.world is None:
+            self.advance(t)
+        else:
+            self.world.advance_to(t)  # steps the world and calls advance() along the way
+
+    def sleep(self, seconds: float) -> None:
+        self.sleep_until(self._now + seconds)
+
+    def advance(self, t: float) -> None:
+        """Move the reading forward to ``t`` (with ``realtime``, not before the wall clock is there)."""
+        t = float(t)
+        if t <= self._now:
+            return
+        if self.realtime:
+            if self._wall_origin is None:
+                self._wall_origin = (self._now, time.monotonic())
+            virtual0, wall0 = self._wall_origin
+            delay = wall0 + (t - virtual0) - time.monotonic()
+            if delay > 0:
+                time.sleep(delay)
+        self._now = t
+
+
+# --- the world --------------------------------------------------------------------------------------
+BUMPER_CENTRE = 0x02  # Kobuki basic sensor data bumper bits: 0x01 right, 0x02 centre, 0x04 left
+_FOLLOW_WINDOW = np.arange(-2, 6)  # centre-line pieces searched around the robot's last one per tick
+
+
+@dataclass(frozen=True)
+class Crash:
+    """The robot touched a marker: when (virtual s), which marker, how close (units)."""
+
+    t: float
+    marker_id: int
+    distance_units: float
+
+
+class World:
+    """The simulated track and the emulated base, stepped together on the virtual clock.
+
+    ``advance_to(t)`` steps the emulator through every camera tick up to ``t``; at each tick it records
+    the true pose (for :class:`SimCamera` and the path), follows the robot's arc length along the
+    centre line, applies the crash rule and runs the events scheduled for that time; at both ends it
+    hands over with the driver (module docstring). ``driver`` is None until the driver is open.
+
+    Like the simulator (offline/sim.py), the robot only meets the stretch of track from WORLD_BEHIND
+    units behind to the camera's range + WORLD_AHEAD ahead of its arc length: on a closed track (the
+    ovals) the lap's last pairs and the finish marker lie over the start and must not be seen, or
+    touched, before the end of the lap.
+    """
+
+    def __init__(self, track, emulator, clock: VirtualClock, *, start: str = "C",
+                 unit_length_m: float = C.UNIT_LENGTH_M, camera_range_units: float = 8.0):
+        from offline.sim import WORLD_AHEAD, WORLD_BEHIND
+
+        self.track = track
+        self.emulator = emulator
+        self.clock = clock
+        clock.world = self
+        self.unit_length_m = unit_length_m
+        self.driver = None
+        self.crash: Crash | None = None
+        self.on_tick: Callable[[World], None] | None = None  # called after every camera tick
+        self._events: list[tuple[float, int, Callable[[], None]]] = []
+        self.handover_timeouts = 0  # hand-overs that waited in vain (faults on the line)
+        # Arc length of every marker along the centre line (finish: the track's end), for the window.
+        self._marker_s = np.append(np.repeat(track.pair_s, 2), track.length)
+        self._behind, self._ahead = WORLD_BEHIND, camera_range_units + WORLD_AHEAD
+        self._line_a = track.centerline[:-1]
+        self._line_ab = np.diff(track.centerline, axis=0)
+        self._line_len2 = np.maximum(np.einsum("ij,ij->i", self._line_ab, self._line_ab), 1e-18)
+        self._vertex = 0
+        self.s = 0.0  # the robot's arc length along the centre line, units
+        x, y, yaw = track.start_pose(start)
+        emulator.set_pose(x * unit_length_m, y * unit_length_m, yaw)
+        self.camera_tick = round(clock.now() * CAMERA_FPS)  # newest tick reached, 1 / CAMERA_FPS s each
+        self.path: list[tuple[float, float, float, float]] = []  # (t, x, y, yaw) per tick, units
+        self._record_tick()
+
+    # ground truth
+    def pose_units(self) -> tuple[float, float, float]:
+        """The robot's true pose (x, y, yaw) now: world track units and rad."""
+        x_m, y_m, yaw = self.emulator.pose
+        return x_m / self.unit_length_m, y_m / self.unit_length_m, yaw
+
+    @property
+    def tick_pose(self) -> tuple[float, float, float]:
+        """The true pose at the newest camera tick."""
+        return self.path[-1][1:]
+
+    def progress(self) -> float:
+        """Fraction of the track's pair midpoints passed (0..1), from the arc length as the simulator."""
+        return float(self.track.progress_at(self.s))
+
+    def window(self) -> slice:
+        """The markers that exist for the robot now (indices into the track's marker arrays)."""
+        lo = np.searchsorted(self._marker_s, self._vertex_s() - self._behind, side="left")
+        hi = np.searchsorted(self._marker_s, self._vertex_s() + self._ahead, side="right")
+        return slice(int(lo), int(hi))
+
+    def _vertex_s(self) -> float:
+        return float(self.track.centerline_s[self._vertex])
+
+    def schedule(self, t: float, action: Callable[[], None]) -> None:
+        """Run ``action`` when virtual time reaches ``t`` (s), e.g. a fault of a drill."""
+        self._events.append((float(t), len(self._events), action))
+        self._events.sort(key=lambda e: e[:2])
+
+    # stepping
+    def advance_to(self, t: float) -> None:
+        self._deliver_commands()
+        while self.clock.now() < t:
+            tick_t = (self.camera_tick + 1) / CAMERA_FPS
+            event_t = self._events[0][0] if self._events else math.inf
+            # A cycle time a rounding error short of a tick is that tick (the daemon adds up periods).
+            stop = min(tick_t if tick_t <= t + 1e-9 else t, event_t)
+            # The clock first: feedback emitted in this step is received at its end, so the newest
+            # packet's receive time (the driver's link check) is the same in every run.
+            dt = max(0.0, stop - self.clock.now())
+            self.clock.advance(stop)
+            self.emulator.step(dt)
+            if stop == tick_t:
+                self.camera_tick += 1
+                self._record_tick()
+            while self._events and self._events[0][0] <= stop:
+                self._events.pop(0)[2]()
+                self._deliver_commands()
+        self._await_feedback()
+
+    def _record_tick(self) -> None:
+        pose = self.pose_units()
+        self.path.append((self.camera_tick / CAMERA_FPS, *pose))
+        self._follow_centerline(pose)
+        if self.crash is None:
+            self._check_crash(pose)
+        if self.on_tick is not None:
+            self.on_tick(self)
+
+    def _follow_centerline(self, pose) -> None:
+        """The nearest centre-line piece, searched near the last one (as offline/sim.py does)."""
+        pieces = np.clip(self._vertex + _FOLLOW_WINDOW, 0, len(self._line_a) - 1)
+        a, ab, len2 = self._line_a[pieces], self._line_ab[pieces], self._line_len2[pieces]
+        rel = np.asarray(pose[:2]) - a
+        t = np.clip(np.einsum("ij,ij->i", rel, ab) / len2, 0.0, 1.0)
+        d2 = np.sum((rel - t[:, None] * ab) ** 2, axis=1)
+        best = int(np.argmin(d2))
+        self._vertex = int(pieces[best])
+        self.s = float(self.track.centerline_s[self._vertex] + t[best] * math.sqrt(len2[best]))
+
+    def _check_crash(self, pose) -> None:
+        """The simulator's rule: true distance <= CRASH_DISTANCE_UNITS to any existing marker."""
+        window = self.window()
+        distance = np.hypot(*(self.track.marker_xy[window] - np.asarray(pose[:2])).T)
+        if distance.size == 0:
+            return
+        nearest = int(np.argmin(distance))
+        if distance[nearest] <= C.CRASH_DISTANCE_UNITS:
+            marker = int(self.track.marker_ids[window][nearest])
+            self.crash = Crash(self.clock.now(), marker, float(distance[nearest]))
+            self.emulator.set_bumper(BUMPER_CENTRE)
+
+    # hand-overs with the driver's threads
+    def _deliver_commands(self) -> None:
+        """Let the emulator read the pty until it holds the driver's last command (bounded wait)."""
+        if self.driver is None or not self.emulator.connected:
+            return
+        deadline = time.monotonic() + HANDOVER_TIMEOUT_S
+        while True:
+            self.emulator.step(0.0)
+            if tuple(self.emulator.commanded) == tuple(self.driver.last_command):
+                return
+            if time.monotonic() > deadline:
+                self.handover_timeouts += 1
+                return
+            time.sleep(HANDOVER_POLL_S)
+
+    def _await_feedback(self) -> None:
+        """Wait until the driver has parsed the newest feedback packet the emulator wrote (bounded)."""
+        if self.driver is None or not self.emulator.connected:
+            return
+        last_packet_s = math.floor(self.emulator.time_s / EMULATOR_FEEDBACK_PERIOD_S + 1e-6)
+        expected_ms = round(last_packet_s * EMULATOR_FEEDBACK_PERIOD_S * 1000) & 0xFFFF
+        deadline = time.monotonic() + HANDOVER_TIMEOUT_S
+        while True:
+            newest = self.driver.latest("basic_sensor_data")
+            if newest is not None and newest[0].timestamp_ms == expected_ms:
+                return
+            if time.monotonic() > deadline:
+                self.handover_timeouts += 1
+                return
+            time.sleep(HANDOVER_POLL_S)
+
+
+# --- the camera -------------------------------------------------------------------------------------
+class SimCamera(FrameSource):
+    """The ``sim`` camera: the frame of the newest 30 fps tick at or before the virtual now.
+
+    Frames are rendered lazily, only when read, by offline/render.py from the true pose the world
+    recorded at that tick, with the markers that exist for the robot then (World.window); their
+    timestamps are the tick times on the virtual clock. Faults for the drills: ``covered`` (a hand over
+    the lens: a dark frame without markers) and ``frozen`` (the source keeps handing out the last
+    frame it had, with its old timestamp, as a hung camera driver does).
+    """
+
+    def __init__(self, world: World, intrinsics: Intrinsics, **effects):
+        from offline.render import MarkerRenderer, Markers
+
+        self.world = world
+        self.intrinsics = intrinsics
+        self.effects = effects  # keyword arguments of MarkerRenderer.render (blur, noise, ...)
+        self._all = Markers.of_track(world.track)
+        self._renderer = MarkerRenderer(self._all, intrinsics)
+        self._window: slice | None = None
+        self.covered = False
+        self.frozen = False
+        self._frame: Frame | None = None
+        self.rendered = 0  # frames rendered so far (the daemon reads one per cycle)
+
+    def latest(self) -> Frame | None:
+        tick = self.world.camera_tick
+        if self.frozen or (self._frame is not None and self._frame.seq == tick):
+            return self._frame
+        if self.covered:
+            image = np.full((self.intrinsics.height, self.intrinsics.width, 3), 20, dtype=np.uint8)
+        else:
+            self._use_window(self.world.window())
+            image = self._renderer.render(self.world.tick_pose, **self.effects)
+        self.rendered += 1
+        self._frame = Frame(image, tick / CAMERA_FPS, tick)
+        return self._frame
+
+    def _use_window(self, window: slice) -> None:
+        if window != self._window:
+            from offline.render import Markers
+
+            m = self._all
+            subset = Markers(m.ids[window], m.xy[window], m.normal_yaw[window], m.height[window])
+            self._renderer.markers = subset
+            self._window = window
+
+    @property
+    def lost(self) -> bool:
+        return False
+# --- one run ----------------------------------------------------------------------------------------
+# The sim camera's intrinsics: the robot's D435 colour stream, or the simulator's "paper" camera (the
+# stock 60 degree Gazebo camera the paper trained with), to compare SIL with `racer evaluate --camera`.
+_PAPER_FOCAL_PX = 320 / math.tan(math.radians(30))  # 60 degrees over 640 px
+CAMERAS = {
+    "d435": D435_640X480,
+    "paper": Intrinsics.pinhole(640, 480, fx=_PAPER_FOCAL_PX, fy=_PAPER_FOCAL_PX, cx=320, cy=240),
+}
+OPEN_PUMP_STEP_S = 0.02  # virtual seconds per emulator step while the driver opens the port
+OPEN_PUMP_WAIT_S = 0.001  # wall seconds between those steps
+
+
+@dataclass
+class SilResult:
+    """What one run did, from the world's side (the field log holds the daemon's side)."""
+
+    label: str
+    spec: str
+    start: str
+    log_path: Path | None
+    stop_reason: str | None  # the daemon's
+    crash: Crash | None  # the world's crash rule fired
+    progress: float  # fraction of pair midpoints the true pose passed, 0..1 (1 on a finish)
+    cycles: int
+    virtual_s: float  # from the daemon's first cycle to the end of the run
+    wall_s: float
+    path: np.ndarray  # (T, 4) t, x, y, yaw at every camera tick, track units
+    track: object = None  # the offline.track.Track raced (with its noise)
+    handover_timeouts: int = 0
+
+    @property
+    def finished(self) -> bool:
+        return self.stop_reason == "finish"
+
+    @property
+    def speedup(self) -> float:
+        return self.virtual_s / self.wall_s if self.wall_s > 0 else math.inf
+
+    def summary(self) -> dict:
+        return {
+            "track": self.label, "spec": self.spec, "start": self.start,
+            "log": str(self.log_path) if self.log_path else None, "stop_reason": self.stop_reason,
+            "finished": self.finished, "crashed": self.crash is not None,
+            "crash": None if self.crash is None else dataclasses.asdict(self.crash),
+            "progress": round(self.progress, 4), "cycles": self.cycles,
+            "virtual_s": round(self.virtual_s, 3), "wall_s": round(self.wall_s, 3),
+            "speedup": round(self.speedup, 1), "handover_timeouts": self.handover_timeouts,
+        }
+
+
+class SilSession:
+    """One run's world, wired up: emulator on a pty, the real driver, the sim camera, the daemon.
+
+    A context manager: entering starts the emulator (stepped), opens the KobukiDriver on its pty and
+    builds the Daemon (autostart, one run); :meth:`run` runs it until the run ends. In between, a drill
+    may schedule faults with :meth:`at` or reach the parts (``world``, ``camera``, ``emulator``,
+    ``driver``, ``daemon``).
+    """
+
+    def __init__(
+        self,
+        policy: str,
+        spec: str,
+        start: str = "C",
+        *,
+        log_dir: str | Path,
+        label: str | None = None,
+        noise: bool = False,
+        seed: int | None = None,
+        realtime: bool = False,
+        camera: str = "d435",
+        max_cycles: int | None = None,
+        effects: dict | None = None,
+        speed_scale: float = 1.0,
+    ):
+        from offline.track import build_track
+
+        if camera not in CAMERAS:
+            raise ConfigError(f"unknown sim camera {camera!r}: use one of {', '.join(CAMERAS)}")
+        self.policy_source = str(policy)
+        self.spec, self.start = spec, start.upper()
+        self.label = label or spec
+        self.log_dir = Path(log_dir)
+        self.realtime = realtime
+        self.intrinsics = CAMERAS[camera]
+        self.max_cycles = max_cycles or C.MAX_EPISODE_STEPS
+        self.effects = effects or {}
+        self.track = build_track(spec, noise=noise, seed=seed)
+        self.config = from_dict({
+            "policy": {"path": self.policy_source},
+            "camera": {"uri": "sim"},
+            "drive": {"speed_scale": speed_scale},
+            "run": {"track": self.label, "start": self.start, "track_spec": spec,
+                    "pairs": self.track.num_pairs, "autostart": True, "once": True,
+                    "max_cycles": self.max_cycles},
+            "log": {"dir": str(self.log_dir)},
+        }, source="sil")
+        self.t_start = 0.0  # virtual time of the daemon's first cycle
+        self.emulator = self.driver = self.daemon = None
+
+    def __enter__(self) -> SilSession:
+        from kobuki.driver import KobukiDriver
+        from kobuki.emulator import KobukiEmulator
+        from onboard.daemon import Daemon
+        from onboard.detect import MarkerDetector
+        from onboard.policy import load_policy
+
+        policy = load_policy(self.policy_source)
+        unit = policy.contract.unit_length_m
+        self.clock = VirtualClock(realtime=self.realtime)
+        self.emulator = KobukiEmulator(stepped=True).start()
+        try:
+            self.world = World(self.track, self.emulator, self.clock, start=self.start, unit_length_m=unit)
+            self.camera = SimCamera(self.world, self.intrinsics, **self.effects)
+            self.driver = KobukiDriver(self.emulator.path, clock=self.clock.now)
+            self._open_driver()
+            self.world.driver = self.driver
+            # Start on a whole second: the camera ticks (1/30 s), the feedback (1/50 s) and the control
+            # cycles (1/5 s) then line up the same way in every run, however long opening took.
+            self.clock.sleep_until(math.floor(self.clock.now()) + 1.0)
+            self.t_start = self.clock.now()
+            detector = MarkerDetector(self.intrinsics, unit_length_m=unit)
+            self.daemon = Daemon(self.config, camera=self.camera, detector=detector, policy=policy,
+                                 driver=self.driver, clock=self.clock, log_dir=self.log_dir)
+        except BaseException:
+            self.close()
+            raise
+        return self
+
+    def _open_driver(self) -> None:
+        """driver.open() waits for the base's answer, which a stepped emulator gives only when stepped:
+        step it from another thread meanwhile (the robot stands still; the world is not handed over)."""
+        opened = threading.Event()
+
+        def pump():
+            while not opened.is_set():
+                self.world.advance_to(self.clock.now() + OPEN_PUMP_STEP_S)
+                time.sleep(OPEN_PUMP_WAIT_S)
+
+        thread = threading.Thread(target=pump, name="sil-open", daemon=True)
+        thread.start()
+        try:
+            self.driver.open()
+        finally:
+            opened.set()
+            thread.join()
+
+    def at(self, seconds: float, action: Callable[[], None]) -> None:
+        """Run ``action`` ``seconds`` of virtual time after the daemon's first cycle."""
+        self.world.schedule(self.t_start + seconds, action)
+
+    def run(self) -> SilResult:
+        wall0 = time.perf_counter()
+        result = self.daemon.run()
+        wall_s = time.perf_counter() - wall0
+        reason = result.stop_reasons[-1] if result.stop_reasons else None
+        finished = reason == "finish"
+        return SilResult(
+            label=self.label, spec=self.spec, start=self.start,
+            log_path=result.log_paths[-1] if result.log_paths else None, stop_reason=reason,
+            crash=self.world.crash, progress=1.0 if finished else self.world.progress(),
+            cycles=result.cycles, virtual_s=self.clock.now() - self.t_start, wall_s=wall_s,
+            path=np.array(self.world.path), track=self.track, handover_timeouts=self.world.handover_timeouts,
+        )
+
+    def close(self) -> None:
+        if self.driver is not None:
+            self.driver.close()
+        if self.emulator is not None:
+            self.emulator.close()
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def run_once(policy: str, spec: str, start: str = "C", *, log_dir, progress: bool = False,
+             **options) -> SilResult:
+    """One SIL run (see :class:`SilSession` for the options), with a progress bar when asked."""
+    with SilSession(policy, spec, start, log_dir=log_dir, **options) as session:
+        if not progress:
+            return session.run()
+        from tqdm import tqdm
+
+        track = session.track
+        with tqdm(total=track.num_pairs, desc=f"{session.label} {session.start}", unit="pair",
+                  file=sys.stderr, leave=False) as bar:
+            def show(world: World) -> None:
+                passed = round(world.progress() * track.num_pairs)
+                if passed != bar.n:
+                    bar.update(passed - bar.n)
+
+            session.world.on_tick = show
+            return session.run()
+
+
+def describe(result: SilResult) -> str:
+    """One line per run: outcome, progress, cycles, virtual and wall time."""
+    outcome = "finished" if result.finished else f"stopped: {result.stop_reason}"
+    if result.crash is not None:
+        outcome += f" (crashed into marker {result.crash.marker_id})"
+    return (f"{result.label} from {result.start}: {outcome}, {100 * result.progress:.0f} % of the pairs, "
+            f"{result.cycles} cycles, {result.virtual_s:.1f} s in {result.wall_s:.1f} s wall "
+            f"({result.speedup:.0f}x)")

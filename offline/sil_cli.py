@@ -1,0 +1,89 @@
+"""`racer sil`: the onboard daemon races the simulated track (software in the loop).
+
+    racer sil POLICY --track SPEC --start L|C|R [--runs N] [--noise] [--realtime] [--out DIR]
+
+POLICY is an ONNX policy file or ``pursuit``. ``--track`` and ``--start`` may be repeated (``--start
+LCR`` for all three), and every combination runs ``--runs`` times. Field logs land in DIR (default
+runs/sil/), with ``sil-summary.json`` (the world's view of each run) and a path plot per track; the
+end prints the paper's real-world table for the runs, as ``racer report DIR`` would.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+from pathlib import Path
+
+from onboard.errors import ConfigError
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("policy", help="ONNX policy file, or 'pursuit' for the baseline")
+    parser.add_argument("--track", action="append", required=True, metavar="SPEC",
+                        help="track spec: left, straight, right, oval-acw, oval-cw, '-90,45' (repeatable)")
+    parser.add_argument("--start", action="append", required=True, metavar="L|C|R",
+                        help="start position(s): L, C, R, or several letters such as LCR (repeatable)")
+    parser.add_argument("--runs", type=int, default=1, metavar="N",
+                        help="runs per track and start (default 1)")
+    parser.add_argument("--noise", action="store_true",
+                        help="track noise (markers moved +/-0.05 units, turned +/-15 deg), new per run")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the first noisy run (default 0)")
+    parser.add_argument("--realtime", action="store_true", help="pace virtual time to the wall clock")
+    parser.add_argument("--camera", default="d435", help="sim camera intrinsics (default d435, 640x480)")
+    parser.add_argument("--max-cycles", type=int, default=None, metavar="N",
+                        help="end a run after N control cycles (default 2000, the simulator's truncation)")
+    parser.add_argument("--out", default="runs/sil", metavar="DIR",
+                        help="field logs and results (default runs/sil)")
+    parser.add_argument("--quiet", action="store_true", help="no progress bars")
+
+
+def parse_starts(values: list[str]) -> list[str]:
+    starts: list[str] = []
+    for value in values:
+        letters = re.sub(r"[\s,]", "", value.upper())
+        if not letters or set(letters) - set("LCR"):
+            raise ConfigError(f"--start {value!r}: use L, C, R or several of them (e.g. LCR)")
+        starts.extend(s for s in letters if s not in starts)
+    return starts
+
+
+def run(args: argparse.Namespace) -> int:
+    from offline import report, sil
+    from offline.sil_plot import plot_paths
+    from onboard.fieldlog import read_log
+
+    if args.runs < 1:
+        raise ConfigError("--runs must be at least 1")
+    starts = parse_starts(args.start)
+    out = Path(args.out)
+    results = []
+    for spec in args.track:
+        track_results = []
+        for start in starts:
+            for index in range(args.runs):
+                result = sil.run_once(
+                    args.policy, spec, start, log_dir=out, noise=args.noise,
+                    seed=args.seed + index if args.noise else None, realtime=args.realtime,
+                    camera=args.camera, max_cycles=args.max_cycles, progress=not args.quiet,
+                )
+                track_results.append(result)
+                print(sil.describe(result), flush=True)
+        plot = plot_paths(track_results[0].track, track_results, out / f"path-{_safe(spec)}.png")
+        print(f"path plot: {plot}")
+        results.extend(track_results)
+    summary = out / "sil-summary.json"
+    summary.write_text(json.dumps([r.summary() for r in results], indent=2) + "\n")
+    print(f"field logs and {summary.name} in {out}/")
+    runs = [report.summarise(read_log(r.log_path)) for r in results if r.log_path]
+    if runs:
+        groups = report.group(runs)
+        print()
+        print(report.text_table(*report.table_rows(groups)))
+        print()
+        print(report.text_table(*report.detail_rows(groups)))
+    return 0
+
+
+def _safe(spec: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_.-]+", "_", spec)
