@@ -33,6 +33,37 @@ WRITE_TIMEOUT_S = 0.1  # a full output buffer drops a command instead of blockin
 SUPPORTED_FIRMWARE_MAJOR = 1
 
 
+def open_serial(port: str) -> serial.Serial:
+    """The port at 115200 8N1, no flow control, raw. Raises KobukiError with what to do about it."""
+    try:
+        return serial.Serial(
+            port,
+            BAUD_RATE,
+            bytesize=serial.EIGHTBITS,
+            parity=serial.PARITY_NONE,
+            stopbits=serial.STOPBITS_ONE,
+            xonxoff=False,
+            rtscts=False,
+            dsrdtr=False,
+            timeout=READ_TIMEOUT_S,
+            write_timeout=WRITE_TIMEOUT_S,
+        )
+    except (serial.SerialException, OSError) as exc:
+        code = getattr(exc, "errno", None)
+        if code == errno.ENOENT:
+            raise KobukiError(
+                f"no device at {port}: is the Kobuki switched on and plugged in? "
+                "(systemd/60-kobuki.rules makes /dev/kobuki; or pass the port, e.g. /dev/ttyUSB0)"
+            ) from None
+        if code in (errno.EACCES, errno.EPERM):
+            raise KobukiError(
+                f"permission denied opening {port}: add your user to the dialout group "
+                "(sudo usermod -aG dialout $USER, then log in again) or install "
+                "systemd/60-kobuki.rules into /etc/udev/rules.d/"
+            ) from None
+        raise KobukiError(f"cannot open {port}: {exc}") from None
+
+
 class KobukiDriver:
     def __init__(
         self,
@@ -77,7 +108,7 @@ class KobukiDriver:
 
         Raises KobukiError: missing port, permission denied, no answer within connect_timeout_s, or a
         firmware major version other than 1."""
-        self._serial = self._open_port()
+        self._serial = open_serial(self.port)
         self._closing.clear()
         self._thread = threading.Thread(target=self._run, name="kobuki-driver", daemon=True)
         self._thread.start()
@@ -120,35 +151,6 @@ class KobukiDriver:
             self._thread.join()
         self._thread = None
         self._drop_port()
-
-    def _open_port(self) -> serial.Serial:
-        try:
-            return serial.Serial(
-                self.port,
-                BAUD_RATE,
-                bytesize=serial.EIGHTBITS,
-                parity=serial.PARITY_NONE,
-                stopbits=serial.STOPBITS_ONE,
-                xonxoff=False,
-                rtscts=False,
-                dsrdtr=False,
-                timeout=READ_TIMEOUT_S,
-                write_timeout=WRITE_TIMEOUT_S,
-            )
-        except (serial.SerialException, OSError) as exc:
-            code = getattr(exc, "errno", None)
-            if code == errno.ENOENT:
-                raise KobukiError(
-                    f"no device at {self.port}: is the Kobuki switched on and plugged in? "
-                    "(systemd/60-kobuki.rules makes /dev/kobuki; or pass the port, e.g. /dev/ttyUSB0)"
-                ) from None
-            if code in (errno.EACCES, errno.EPERM):
-                raise KobukiError(
-                    f"permission denied opening {self.port}: add your user to the dialout group "
-                    "(sudo usermod -aG dialout $USER, then log in again) or install "
-                    "systemd/60-kobuki.rules into /etc/udev/rules.d/"
-                ) from None
-            raise KobukiError(f"cannot open {self.port}: {exc}") from None
 
     def _drop_port(self) -> None:
         with self._io_lock:
@@ -278,7 +280,7 @@ class KobukiDriver:
         if self._closing.wait(self.reconnect_interval_s):
             return
         try:
-            port = self._open_port()
+            port = open_serial(self.port)
         except KobukiError:
             return
         with self._io_lock:
