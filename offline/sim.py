@@ -133,11 +133,10 @@ class _TrackBank:
         self.window = max(int((hi - lo).max()), 1)  # K: candidate markers per robot per step
         self.cand_lo = lo
         mpad = int(nm.max()) + self.window
-        self.marker_xy = np.zeros((t, mpad, 2))
+        self.marker_xy = np.full((t, mpad, 2), _FAR)  # padding: far away, so never seen nor hit
         self.marker_yaw = np.zeros((t, mpad))
         self.marker_height = np.zeros((t, mpad))
         self.marker_ids = np.full((t, mpad), -1, dtype=np.int64)
-        self.marker_exists = np.zeros((t, mpad), dtype=bool)
         # Centre line, padded with zero-length pieces at the end.
         self.cl_a = np.zeros((t, kc, 2))
         self.cl_ab = np.zeros((t, kc, 2))
@@ -153,7 +152,6 @@ class _TrackBank:
             self.marker_yaw[i, :m] = tr.marker_normal_yaw
             self.marker_height[i, :m] = tr.marker_height
             self.marker_ids[i, :m] = tr.marker_ids
-            self.marker_exists[i, :m] = True
             line = np.concatenate([tr.centerline, np.repeat(tr.centerline[-1:], kc - nv[i] + 1, axis=0)])
             self.cl_a[i] = line[:-1]
             self.cl_ab[i] = np.diff(line, axis=0)
@@ -165,11 +163,15 @@ class _TrackBank:
             self.next_pair_s[i, :, 1] = pair_s[passed + 1]
             for k, name in enumerate(START_NAMES):
                 self.start[i, k] = tr.start_pose(name)
-        self.cl_len2 = np.maximum(np.einsum("tkj,tkj->tk", self.cl_ab, self.cl_ab), 1e-18)
+        cl_len2 = np.maximum(np.einsum("tkj,tkj->tk", self.cl_ab, self.cl_ab), 1e-18)
+        # (start x, start y, vector x, vector y, squared length) of each piece, each (T, Kc)
+        pieces = (self.cl_a[..., 0], self.cl_a[..., 1], self.cl_ab[..., 0], self.cl_ab[..., 1], cl_len2)
+        self.centerline_pieces = tuple(np.ascontiguousarray(p) for p in pieces)
         self.max_vertex = np.maximum(nv - 2, 0)
 
 
 START_NAMES = ("L", "C", "R")
+_FAR = 1e4  # units: where padding markers stand
 _CL_STEP_MAX = 0.25  # the centre line's vertex spacing bound (offline/track.py CENTERLINE_STEP)
 _TRACK_WINDOW = np.arange(-1, 3)  # centre-line pieces searched around a robot's last one each step
 
@@ -234,7 +236,7 @@ class BatchSim:
         self.window = k = bank.window
         mpad = bank.marker_ids.shape[1]
         self._offsets = np.arange(k)
-        self._row_base = (np.arange(n) * mpad)[:, None]
+        self._row_base = np.arange(n) * mpad
         # Per-robot state.
         self._track = np.zeros(n, dtype=np.int64)
         self._pose = np.zeros((n, 3))
@@ -248,16 +250,16 @@ class BatchSim:
         self._final = None  # without autoreset: the frozen (obs, terminated, truncated) of finished robots
         self._final_progress = np.zeros(n)
         # Per-robot copies of their track's markers (each episode may noise them afresh).
-        self._mx = np.zeros((n, mpad))
-        self._my = np.zeros((n, mpad))
-        self._nx = np.zeros((n, mpad))  # marker normal, world
-        self._ny = np.zeros((n, mpad))
-        self._ux = np.zeros((n, mpad))  # half the marker's printed width along its face, world
-        self._uy = np.zeros((n, mpad))
-        self._vlo = np.zeros((n, mpad))  # marker bottom / top edge relative to the camera height
-        self._vhi = np.zeros((n, mpad))
+        # float32: relative positions of a few units need no more, and the camera runs twice as fast.
+        self._mx = np.zeros((n, mpad), dtype=np.float32)
+        self._my = np.zeros((n, mpad), dtype=np.float32)
+        self._nx = np.zeros((n, mpad), dtype=np.float32)  # marker normal, world
+        self._ny = np.zeros((n, mpad), dtype=np.float32)
+        self._bottom = np.zeros((n, mpad), dtype=np.float32)  # marker's bottom edge above the camera
         self._ids = np.full((n, mpad), -1, dtype=np.int64)
-        self._exists = np.zeros((n, mpad), dtype=bool)
+        self._marker_arrays = (self._mx, self._my, self._nx, self._ny, self._bottom, self._ids)
+        self._cache = [np.zeros((k, n), dtype=a.dtype) for a in self._marker_arrays]
+        self._cache_start = np.full(n, -1, dtype=np.int64)  # window start each cache column holds
         self._latency = self.camera.latency_steps
         self._history = None  # detections of the last latency_steps steps, when latency > 0
         self._obs = np.zeros((n, C.OBS_SIZE), dtype=np.float32)
@@ -279,7 +281,7 @@ class BatchSim:
 
     def marker_positions(self, robot: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(ids, xy (M, 2), normal yaw (M,)) of the markers robot `robot` races (with its noise)."""
-        keep = self._exists[robot]
+        keep = self._ids[robot] >= 0
         xy = np.stack([self._mx[robot, keep], self._my[robot, keep]], axis=1)
         return self._ids[robot, keep], xy, np.arctan2(self._ny[robot, keep], self._nx[robot, keep])
 
@@ -385,14 +387,11 @@ class BatchSim:
         xy, yaw = bank.marker_xy[tr], bank.marker_yaw[tr]
         if self.track_noise:
             xy, yaw = apply_track_noise(xy, yaw, self.rng)
-        half = C.MARKER_SIZE_UNITS / 2.0
         self._mx[rows], self._my[rows] = xy[..., 0], xy[..., 1]
         self._nx[rows], self._ny[rows] = np.cos(yaw), np.sin(yaw)
-        self._ux[rows], self._uy[rows] = -half * np.sin(yaw), half * np.cos(yaw)
-        self._vlo[rows] = bank.marker_height[tr] - half - self.camera.height
-        self._vhi[rows] = bank.marker_height[tr] + half - self.camera.height
+        self._bottom[rows] = bank.marker_height[tr] - C.MARKER_SIZE_UNITS / 2.0 - self.camera.height
         self._ids[rows] = bank.marker_ids[tr]
-        self._exists[rows] = bank.marker_exists[tr]
+        self._cache_start[rows] = -1
         self._follow_centerline(rows)
         ids, x, z, valid, _ = self._detect(rows)
         if self._latency:
@@ -423,12 +422,11 @@ class BatchSim:
         bank = self._bank
         tr = self._track[rows]
         vi = np.clip(self._vertex[rows][:, None] + _TRACK_WINDOW, 0, bank.max_vertex[tr][:, None])
-        ti = tr[:, None]
-        a, ab, len2 = bank.cl_a[ti, vi], bank.cl_ab[ti, vi], bank.cl_len2[ti, vi]
-        px, py = self._pose[rows, 0][:, None], self._pose[rows, 1][:, None]
-        rx, ry = px - a[..., 0], py - a[..., 1]
-        t = np.clip((rx * ab[..., 0] + ry * ab[..., 1]) / len2, 0.0, 1.0)
-        d2 = (rx - t * ab[..., 0]) ** 2 + (ry - t * ab[..., 1]) ** 2
+        flat = tr[:, None] * bank.cl_s.shape[1] + vi
+        ax, ay, abx, aby, len2 = (np.take(table, flat) for table in bank.centerline_pieces)
+        rx, ry = self._pose[rows, 0][:, None] - ax, self._pose[rows, 1][:, None] - ay
+        t = np.clip((rx * abx + ry * aby) / len2, 0.0, 1.0)
+        d2 = (rx - t * abx) ** 2 + (ry - t * aby) ** 2
         best = np.argmin(d2, axis=1)
         pick = np.arange(len(best))
         v = vi[pick, best]
@@ -447,56 +445,72 @@ class BatchSim:
     # --- camera -----------------------------------------------------------------------------------
     def _detect(self, rows):
         """What each camera sees: (ids, x, z, valid) (R, K) in camera axes, and the squared true
-        distance (R,) to the nearest existing marker."""
-        cam, bank = self.camera, self._bank
-        tr = self._track[rows]
-        flat = self._row_base[rows] + bank.cand_lo[tr, self._vertex[rows]][:, None] + self._offsets
-        exists = np.take(self._exists, flat)
-        dx = np.take(self._mx, flat) - self._pose[rows, 0][:, None]
-        dy = np.take(self._my, flat) - self._pose[rows, 1][:, None]
-        yaw = self._pose[rows, 2][:, None]
-        c, s = np.cos(yaw), np.sin(yaw)
+        distance (R,) to the nearest marker that exists for the robot.
+
+        Works on (K, R) arrays (candidate marker, robot) so that comparing each marker with its
+        neighbours along the track slices whole contiguous rows.
+        """
+        cam = self.camera
+        mx, my, nx, ny, bottom, ids = self._candidates(rows)
+        pose = self._pose[rows].astype(np.float32)
+        px, py = pose[:, 0], pose[:, 1]
+        c, s = np.cos(pose[:, 2]), np.sin(pose[:, 2])
+        dx, dy = mx - px, my - py
         z = dx * c + dy * s
         x = dx * s - dy * c  # camera x points to the robot's right
-        ux, uy = np.take(self._ux, flat), np.take(self._uy, flat)
-        hz = ux * c + uy * s  # half the marker's width, in camera axes
-        hx = ux * s - uy * c
         dist2 = dx * dx + dy * dy
-        nearest2 = np.min(np.where(exists, dist2, np.inf), axis=1)
-
+        nearest2 = dist2.min(axis=0)
+        # The marker's ends are its centre -/+ half its width along the face (-ny, nx), in camera axes.
+        half = np.float32(C.MARKER_SIZE_UNITS / 2.0)
+        hz = half * (nx * s - ny * c)
+        hx = -half * (nx * c + ny * s)
         z1, z2 = z + hz, z - hz
-        front = exists & (z >= cam.min_range) & (z1 > 1e-6) & (z2 > 1e-6)
-        visible = front & (z <= cam.max_range)
-        z1, z2 = np.maximum(z1, 1e-6), np.maximum(z2, 1e-6)
-        t1, t2 = (x + hx) / z1, (x - hx) / z2  # horizontal image slope of the marker's two ends
-        tlo, thi = np.minimum(t1, t2), np.maximum(t1, t2)
+        front = (z >= cam.min_range) & (z1 > 1e-6) & (z2 > 1e-6)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t1, t2 = (x + hx) / z1, (x - hx) / z2  # horizontal image slope of the two ends
+            tlo, thi = np.minimum(t1, t2), np.maximum(t1, t2)
+            np.copyto(tlo, np.float32(np.nan), where=~front)  # not in front: neither seen nor hiding anything
+            bottom = bottom / z  # vertical image slope of the bottom and top edges
+            top = bottom + np.float32(C.MARKER_SIZE_UNITS) / z
         tan_half = math.tan(math.radians(cam.hfov_deg) / 2.0)
-        visible &= (tlo >= -tan_half) & (thi <= tan_half) & ((thi - tlo) * cam.focal_px >= cam.min_width_px)
+        visible = front & (z <= cam.max_range) & (tlo >= -tan_half) & (thi <= tan_half)
+        visible &= (thi - tlo) >= cam.min_width_px / cam.focal_px
         # Facing: cos(angle between the normal and the line to the camera) >= cos(max_facing).
-        facing = -(np.take(self._nx, flat) * dx + np.take(self._ny, flat) * dy)
+        facing = -(nx * dx + ny * dy)
         cos_max = math.cos(math.radians(cam.max_facing_deg))
         visible &= (facing > 0) & (facing * facing >= cos_max * cos_max * dist2)
 
-        # Occlusion among markers in front of the camera (an edge-on or tiny marker still hides others).
-        zpos = np.maximum(z, 1e-6)
-        vlo, vhi = np.take(self._vlo, flat) / zpos, np.take(self._vhi, flat) / zpos
+        # Occlusion by a nearer marker among the neighbours along the track (NaN never overlaps).
         hidden = np.zeros_like(visible)
         for o in range(1, min(2 * OCCLUSION_PAIRS + 2, self.window)):
             a, b = slice(None, -o), slice(o, None)  # marker j - o and marker j
-            overlap = (tlo[:, a] < thi[:, b]) & (tlo[:, b] < thi[:, a])
-            overlap &= (vlo[:, a] < vhi[:, b]) & (vlo[:, b] < vhi[:, a]) & front[:, a] & front[:, b]
-            a_nearer = z[:, a] < z[:, b]
-            hidden[:, b] |= overlap & a_nearer
-            hidden[:, a] |= overlap & ~a_nearer
+            overlap = (tlo[a] < thi[b]) & (tlo[b] < thi[a]) & (bottom[a] < top[b]) & (bottom[b] < top[a])
+            a_nearer = z[a] < z[b]
+            hidden[b] |= overlap & a_nearer
+            hidden[a] |= overlap & ~a_nearer
         visible &= ~hidden
 
         if cam.dropout > 0:
             visible &= self.rng.random(visible.shape) >= cam.dropout
         if cam.noise_per_unit > 0:
             sigma = cam.noise_per_unit * np.sqrt(dist2)
-            x = x + sigma * self.rng.standard_normal(x.shape)
-            z = z + sigma * self.rng.standard_normal(z.shape)
-        return np.take(self._ids, flat), x, z, visible, nearest2
+            x = x + sigma * self.rng.standard_normal(x.shape, dtype=np.float32)
+            z = z + sigma * self.rng.standard_normal(z.shape, dtype=np.float32)
+        return ids.T, x.T, z.T, visible.T, nearest2
+
+    def _candidates(self, rows):
+        """The markers that exist for each robot now, (K, R) arrays: x, y, normal x, normal y, bottom, id.
+
+        Kept in (K, N) caches and refreshed only for robots whose window moved (every few steps).
+        """
+        start = self._bank.cand_lo[self._track, self._vertex]
+        moved = np.flatnonzero(start != self._cache_start)
+        if moved.size:
+            flat = self._offsets[:, None] + (self._row_base[moved] + start[moved])
+            for cache, source in zip(self._cache, self._marker_arrays, strict=True):
+                cache[:, moved] = np.take(source, flat)
+            self._cache_start[moved] = start[moved]
+        return self._cache if isinstance(rows, slice) else [cache[:, rows] for cache in self._cache]
 
     def _delay(self, ids, x, z, valid):
         """Detections as the policy receives them, latency_steps late."""
