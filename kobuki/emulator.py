@@ -355,6 +355,14 @@ class KobukiEmulator:
             self._write(p.encode(*records))
 
     def _emit_feedback(self) -> None:
+        packet = self.feedback_packet()
+        if self._corrupt_remaining > 0:
+            self._corrupt_remaining -= 1
+            packet = packet[:-1] + bytes((packet[-1] ^ 0xFF,))
+        self._write(packet)
+
+    def feedback_packet(self) -> bytes:
+        """The 50 Hz stream packet for the present state (advances the raw gyro's frame and phase)."""
         now = self._time_s
         buttons = 0
         for bit, until in list(self._buttons_until.items()):
@@ -384,7 +392,7 @@ class KobukiEmulator:
         # Sensor axes: robot x = -y_raw, y = x_raw, z = z_raw; the robot turns about z only.
         z_raw = _int16(math.degrees(self._w_rad_s) / p.GYRO_DEG_S_PER_DIGIT)
         floor, drop = 2400, 40  # cliff ADC counts over the floor and over an edge
-        packet = p.encode(
+        return p.encode(
             basic,
             p.DockingIR(0, 0, 0),
             p.Inertial(
@@ -396,7 +404,3 @@ class KobukiEmulator:
             p.RawGyro(self._packets_emitted & 0xFF, ((0, 0, z_raw),) * samples),
             p.GeneralPurposeInput(0),
         )
-        if self._corrupt_remaining > 0:
-            self._corrupt_remaining -= 1
-            packet = packet[:-1] + bytes((packet[-1] ^ 0xFF,))
-        self._write(packet)
