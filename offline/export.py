@@ -165,6 +165,8 @@ def export_checkpoint(checkpoint: str | Path, out: str | Path) -> Path:
     from offline.agents import load_policy_module
 
     checkpoint = Path(checkpoint)
+    if checkpoint.is_dir():  # a training directory: its latest checkpoint
+        checkpoint = checkpoint / "checkpoint.pt"
     if not checkpoint.is_file():
         raise ConfigError(f"checkpoint {checkpoint} does not exist")
     try:
@@ -176,7 +178,7 @@ def export_checkpoint(checkpoint: str | Path, out: str | Path) -> Path:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("checkpoint", help="a checkpoint written by `racer train` (DIR/*.pt)")
+    parser.add_argument("checkpoint", help="a checkpoint of `racer train` (DIR/checkpoint.pt, or DIR)")
     parser.add_argument("--out", required=True, help="the ONNX policy to write, e.g. models/td3.onnx")
 
 

@@ -236,11 +236,13 @@ def test_racer_export_writes_a_checkpoints_policy_with_its_training_settings(tmp
 
     config = CONFIG_CLASSES[algo](obs_scaling=True, mirror_symmetric=True)
     module = {"td3": td3_agent, "dqn": dqn_agent}[algo].build_policy(config)
-    checkpoint = tmp_path / f"{algo}.pt"
+    (tmp_path / "run").mkdir()
+    checkpoint = tmp_path / "run" / "checkpoint.pt"
     torch.save({"algo": algo, "preset": "fast", "noise": False, "seed": 5, "episodes": 12,
                 "config": dataclasses.asdict(config), "policy_state": module.state_dict()}, checkpoint)
     out = tmp_path / "models" / f"{algo}.onnx"
-    assert racer(["export", str(checkpoint), "--out", str(out)]) == 0
+    given = checkpoint if algo == "dqn" else checkpoint.parent  # a training directory works as well
+    assert racer(["export", str(given), "--out", str(out)]) == 0
     assert f"wrote {out}" in capsys.readouterr().out
 
     policy = load_policy(out)
