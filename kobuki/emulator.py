@@ -44,8 +44,8 @@ class AccelerationLimits:
 
     linear_accel_m_s2: float = 0.5
     linear_decel_m_s2: float = 0.6
-    angular_accel_rad_s3: float = 3.5  # rad/s^2
-    angular_decel_rad_s3: float = 4.2  # rad/s^2
+    angular_accel_rad_s2: float = 3.5
+    angular_decel_rad_s2: float = 4.2
 
 
 def _approach(current: float, target: float, rise: float, fall: float) -> float:
@@ -272,7 +272,6 @@ class KobukiEmulator:
 
     def _integrate(self, dt_s: float) -> None:
         if dt_s <= 0.0:
-            self._time_s += max(dt_s, 0.0)
             return
         target_v, target_w = speed_radius_to_velocity(*self._commanded)
         limits = self.accel_limits
@@ -285,8 +284,8 @@ class KobukiEmulator:
             w = _approach(
                 self._w_rad_s,
                 target_w,
-                limits.angular_accel_rad_s3 * dt_s,
-                limits.angular_decel_rad_s3 * dt_s,
+                limits.angular_accel_rad_s2 * dt_s,
+                limits.angular_decel_rad_s2 * dt_s,
             )
         theta = self._theta_rad
         if abs(w) > 1e-9:  # an exact arc of radius v / w

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import threading
 import time
 
 import pytest
@@ -145,3 +146,63 @@ def test_permission_denied_hints_at_dialout_and_udev(tmp_path):
         os.chmod(link, mode)
         os.close(master)
         os.close(slave)
+
+
+class VirtualClock:
+    def __init__(self) -> None:
+        self.t = 0.0
+
+    def __call__(self) -> float:
+        return self.t
+
+
+def test_on_a_virtual_clock_with_a_stepped_emulator():
+    """The software-in-the-loop arrangement: all timeouts follow the injected clock."""
+    clock = VirtualClock()
+    with KobukiEmulator(stepped=True, accel_limits=False) as emulator:
+        driver = KobukiDriver(emulator.path, clock=clock)
+        failures = []
+        opener = threading.Thread(target=lambda: _open_or_record(driver, failures))
+        opener.start()
+        while opener.is_alive():  # the stepped base answers the version request only when stepped
+            emulator.step(0.0)
+            time.sleep(0.002)
+        assert failures == []
+
+        def advance(seconds: float) -> None:
+            for _ in range(round(seconds / 0.02)):
+                clock.t += 0.02
+                emulator.step(0.02)
+                stamp = round(emulator.time_s * 1000) & 0xFFFF
+                wait_for(lambda s=stamp: newest_stamp(driver) == s, what="driver has the newest packet")
+
+        try:
+            driver.set_velocity(0.2, 0.0)
+            emulator.step(0.0)
+            assert emulator.commanded == (200, 0)
+            advance(0.5)  # within the 0.6 s command timeout of virtual time
+            assert driver.alive and driver.last_command == (200, 0)
+            assert driver.odometry.x_m == pytest.approx(emulator.pose[0], abs=0.005)
+            advance(0.2)
+
+            def zero_at_the_emulator() -> bool:
+                emulator.step(0.0)
+                return emulator.commanded == (0, 0)
+
+            wait_for(zero_at_the_emulator, what="watchdog zero in virtual time")
+            clock.t += 0.3  # virtual time passes without feedback
+            assert not driver.alive
+        finally:
+            driver.close()
+
+
+def newest_stamp(driver: KobukiDriver) -> int | None:
+    newest = driver.latest("basic_sensor_data")
+    return None if newest is None else newest[0].timestamp_ms
+
+
+def _open_or_record(driver: KobukiDriver, failures: list) -> None:
+    try:
+        driver.open()
+    except KobukiError as exc:
+        failures.append(exc)
