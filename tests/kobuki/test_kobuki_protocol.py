@@ -21,6 +21,20 @@ def packet(payload: bytes) -> bytes:
     return b"\xaa\x55" + bytes([len(payload)]) + payload + bytes([xor(bytes([len(payload)]) + payload)])
 
 
+@given(st.binary(max_size=300))
+@settings(max_examples=300, deadline=None)
+def test_checksum_is_the_xor_of_every_byte(data):
+    assert p.checksum(data) == xor(data)
+
+
+def test_frame_refuses_payloads_that_cannot_be_framed():
+    with pytest.raises(ValueError):
+        p.frame(b"\x01")
+    with pytest.raises(ValueError):
+        p.frame(bytes(256))
+    assert p.frame(bytes(255))[2] == 255
+
+
 # ---- byte-exact vectors ------------------------------------------------------------------------------
 
 
