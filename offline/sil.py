@@ -33,7 +33,9 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 import sys
+import tempfile
 import threading
 import time
 from collections.abc import Callable
@@ -428,7 +430,9 @@ class SilSession:
         policy = load_policy(self.policy_source)
         unit = policy.contract.unit_length_m
         self.clock = VirtualClock(realtime=self.realtime)
-        self.emulator = KobukiEmulator(stepped=True).start()
+        # A stable link to the pty, as udev's /dev/kobuki: it survives the cable being pulled.
+        self._link_dir = tempfile.TemporaryDirectory(prefix="racer-sil-")
+        self.emulator = KobukiEmulator(stepped=True, link=os.path.join(self._link_dir.name, "kobuki")).start()
         try:
             self.world = World(self.track, self.emulator, self.clock, start=self.start, unit_length_m=unit)
             self.camera = SimCamera(self.world, self.intrinsics, **self.effects)
@@ -469,6 +473,20 @@ class SilSession:
         """Run ``action`` ``seconds`` of virtual time after the daemon's first cycle."""
         self.world.schedule(self.t_start + seconds, action)
 
+    def cycle_time(self, n: int) -> float:
+        """Seconds after the daemon's first cycle at which its cycle ``n`` (1, 2, ...) runs."""
+        return (n - 1) / self.daemon.policy.contract.control_rate_hz
+
+    def settle(self, until: Callable[[], bool], *, timeout_s: float = 5.0) -> bool:
+        """After the daemon's run: keep the world going (feedback flowing, commands obeyed) until
+        ``until()`` holds or ``timeout_s`` of wall time passed, giving the driver's threads, which
+        wait on wall time (e.g. to reconnect), time to act. Returns ``until()``."""
+        deadline = time.monotonic() + timeout_s
+        while not until() and time.monotonic() < deadline:
+            self.clock.sleep_until(self.clock.now() + OPEN_PUMP_STEP_S)
+            time.sleep(OPEN_PUMP_WAIT_S)
+        return until()
+
     def run(self) -> SilResult:
         wall0 = time.perf_counter()
         result = self.daemon.run()
@@ -488,6 +506,7 @@ class SilSession:
             self.driver.close()
         if self.emulator is not None:
             self.emulator.close()
+            self._link_dir.cleanup()
 
     def __exit__(self, *exc) -> None:
         self.close()
