@@ -31,6 +31,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from kobuki import protocol as p
+from kobuki.errors import KobukiError
 from kobuki.kinematics import TICKS_PER_M, WHEELBASE_M, speed_radius_to_velocity
 
 FEEDBACK_PERIOD_S = 0.02  # the base streams at 50 Hz
@@ -155,11 +156,25 @@ class KobukiEmulator:
         self._slave_path = os.ttyname(slave)
         self._parser = p.StreamParser()
         if self.link:
-            temporary = f"{self.link}.{os.getpid()}.tmp"
+            try:
+                self._make_link()
+            except (OSError, KobukiError):
+                self._close_pty()
+                raise
+
+    def _make_link(self) -> None:
+        """Point the link at the current pty; an existing symlink (a stale one) is replaced, anything
+        else at that path is refused."""
+        if os.path.lexists(self.link) and not os.path.islink(self.link):
+            raise KobukiError(f"{self.link} exists and is not a symlink: choose another --link path")
+        temporary = f"{self.link}.{os.getpid()}.tmp"
+        try:
             if os.path.lexists(temporary):
                 os.unlink(temporary)
             os.symlink(self._slave_path, temporary)
             os.replace(temporary, self.link)
+        except OSError as exc:
+            raise KobukiError(f"cannot make the link {self.link}: {exc.strerror}") from None
 
     def _close_pty(self) -> None:
         if self.link and os.path.islink(self.link):

@@ -109,6 +109,13 @@ def test_errors_are_one_line(tmp_path):
     missing = str(tmp_path / "no-such-port")
     for action in (["info"], ["monitor"], ["stop"], ["drive", "--v", "0.1", "--seconds", "1"]):
         assert_one_line_error(racer(*action, "--port", missing), "no device at")
+    regular_file = tmp_path / "a-file"
+    regular_file.write_text("keep me")
+    assert_one_line_error(racer("emulate", "--link", str(regular_file)), "is not a symlink")
+    assert regular_file.read_text() == "keep me"
+    assert_one_line_error(
+        racer("emulate", "--link", str(tmp_path / "no-dir" / "kobuki")), "cannot make the link"
+    )
     master, slave = os.openpty()  # a port where nothing answers
     try:
         assert_one_line_error(racer("info", "--port", os.ttyname(slave)), "no answer from a Kobuki")
