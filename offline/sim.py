@@ -285,6 +285,25 @@ class BatchSim:
         xy = np.stack([self._mx[robot, keep], self._my[robot, keep]], axis=1)
         return self._ids[robot, keep], xy, np.arctan2(self._ny[robot, keep], self._nx[robot, keep])
 
+    def set_poses(self, poses) -> None:
+        """Place the robots at poses (N, 3) x, y, yaw (world units / rad) without starting new episodes."""
+        poses = np.asarray(poses, dtype=np.float64).reshape(self.num_envs, 3)
+        self._pose[:] = poses
+        for i in range(self.num_envs):  # a global search on each robot's track (not in the hot path)
+            track = self.track(i)
+            s, _ = track.project(poses[i, :2])
+            vertex = np.searchsorted(track.centerline_s, s, side="right") - 1
+            self._vertex[i] = min(max(int(vertex), 0), self._bank.max_vertex[self._track[i]])
+        self._follow_centerline(slice(None))
+
+    def detect(self):
+        """What every camera sees from its current pose: (ids, x, z, valid), each (N, K), camera axes.
+
+        Detection noise and dropout draw from the simulator's generator; latency does not apply.
+        """
+        ids, x, z, valid, _ = self._detect(slice(None))
+        return ids.copy(), x.astype(np.float64), z.astype(np.float64), valid.copy()
+
     def reset(self, seed: int | None = None) -> np.ndarray:
         """Start a new episode on every robot. Returns obs (N, 12) float32."""
         if seed is not None:

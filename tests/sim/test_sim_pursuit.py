@@ -1,0 +1,31 @@
+"""The pursuit baseline: its sign convention, and a smoke test of the rules on single segments."""
+
+import numpy as np
+import pytest
+
+from offline.sim import BatchSim
+from onboard import contract as C
+from onboard.pursuit import pursuit_angular_velocity
+
+
+def test_turns_toward_the_midpoint_clipped_and_straight_without_a_pair():
+    w = pursuit_angular_velocity(np.array([0.1, -0.1, 3.0, 0.2]), np.array([True, True, True, False]))
+    assert w[0] < 0 < w[1]  # midpoint to the right (theta > 0): turn clockwise
+    assert w[2] == -C.TD3_MAX_ANGULAR_VELOCITY and w[3] == 0.0
+
+
+@pytest.mark.parametrize("spec", ["straight", "left", "right"])
+def test_pursuit_finishes_single_segments_from_all_three_starts(spec):
+    sim = BatchSim(3, tracks=[spec], starts=["L", "C", "R"], seed=0, autoreset=False)
+    sim.reset()
+    theta, has_pair = np.zeros(3), np.zeros(3, bool)
+    ended = np.zeros(3, bool)
+    for _ in range(C.MAX_EPISODE_STEPS):
+        _, _, term, trunc, info = sim.step(pursuit_angular_velocity(theta, has_pair))
+        theta, has_pair = info["theta"], info["has_pair"]
+        ended |= term | trunc
+        if ended.all():
+            break
+    assert info["finished"].all() or all(sim.step(np.zeros(3))[2])
+    assert (info["progress"] == 1.0).all()
+    assert not info["crashed"].any() and not info["lost"].any()
