@@ -48,15 +48,17 @@ def random_track_specs(rng: np.random.Generator, count: int) -> list[str]:
 
 
 # The "randomised" training set-up: (share of the robots, tracks, camera, detection noise per unit of
-# distance, dropout, track width). "paper" tracks are two random paper segments per episode, "other"
-# ones random_track_specs. Each group changes a few things at a time.
+# distance, dropout, track width). Tracks: "paper" = two random paper segments per episode, "other" =
+# random_track_specs, "mixed" = both. Each group changes a few things at a time; together they cover
+# the stress conditions of `racer evaluate` and more.
 RANDOMISED_GROUPS = (
-    (0.25, "paper", "paper", 0.0, 0.0, 2.0),
-    (0.125, "paper", "paper", 0.05, 0.15, 2.0),
-    (0.125, "paper", "d435", 0.0, 0.0, 2.0),
-    (0.25, "other", "paper", 0.0, 0.0, 2.0),
-    (0.125, "other", "d435", 0.03, 0.1, 2.0),
-    (0.125, "other", "paper", 0.03, 0.1, 1.5),
+    (0.1875, "paper", "paper", 0.0, 0.0, 2.0),
+    (0.125, "paper", "paper", 0.1, 0.0, 2.0),
+    (0.125, "paper", "paper", 0.0, 0.3, 2.0),
+    (0.125, "paper", "d435", 0.05, 0.2, 2.0),
+    (0.1875, "other", "paper", 0.0, 0.0, 2.0),
+    (0.125, "other", "d435", 0.03, 0.1, 1.75),
+    (0.125, "mixed", "paper", 0.0, 0.1, 1.5),
 )
 
 
@@ -68,6 +70,7 @@ def make_training_sims(config, noise: bool, seed: int) -> list:
     positions and angles displaced per episode) everywhere.
     """
     from offline.sim import CAMERA_PRESETS, BatchSim
+    from offline.track import TWO_SEGMENT_SPECS
 
     common = dict(track_noise=noise, max_steps=config.max_steps, autoreset=True)
     if config.tracks == "paper":
@@ -84,7 +87,8 @@ def make_training_sims(config, noise: bool, seed: int) -> list:
         if count <= 0:
             continue
         model = replace(CAMERA_PRESETS[camera], noise_per_unit=noise_per_unit, dropout=dropout)
-        specs = None if tracks == "paper" else random_track_specs(rng, 300)
+        specs = {"paper": None, "other": random_track_specs(rng, 300),
+                 "mixed": [*TWO_SEGMENT_SPECS, *random_track_specs(rng, 169)]}[tracks]
         sims.append(BatchSim(count, tracks=specs, track_assignment="random", camera=model, width=width,
                              seed=seed + 1000 * i, **common))
     return sims

@@ -94,25 +94,40 @@ class Actor(nn.Module):
         self.net = mlp([C.OBS_SIZE, *hidden, 1])
         self.mirror_symmetric = mirror_symmetric
 
-    def _half(self, obs: torch.Tensor) -> torch.Tensor:
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        if self.mirror_symmetric:  # both views in one pass: (2, batch, 12)
+            both = torch.tanh(self.net(self.scaler(torch.stack([obs, mirror_obs(obs)]))))
+            return 0.5 * (both[0] - both[1])
         return torch.tanh(self.net(self.scaler(obs)))
 
-    def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        if self.mirror_symmetric:
-            return 0.5 * (self._half(obs) - self._half(mirror_obs(obs)))
-        return self._half(obs)
 
+class TwinCritic(nn.Module):
+    """TD3's two critics, computed together: (observation (batch, 12), action (batch, 1)) -> Q (2, batch).
 
-class Critic(nn.Module):
-    """(observation (batch, 12), normalised action (batch, 1)) -> Q (batch,)."""
+    Each critic is an MLP 13 -> hidden -> 1 (ReLU); every layer holds both critics' weights, shape
+    (2, in, out), so one batched matrix product serves both (small networks on a CPU are bound by the
+    number of operations, not by their size).
+    """
 
     def __init__(self, hidden: tuple[int, ...], obs_scaling: bool):
         super().__init__()
         self.scaler = ObservationScaler(obs_scaling)
-        self.net = mlp([C.OBS_SIZE + 1, *hidden, 1])
+        sizes = [C.OBS_SIZE + 1, *hidden, 1]
+        self.weights = nn.ParameterList()
+        self.biases = nn.ParameterList()
+        for fan_in, fan_out in zip(sizes[:-1], sizes[1:], strict=True):
+            bound = 1.0 / np.sqrt(fan_in)  # nn.Linear's default initialisation
+            self.weights.append(nn.Parameter(torch.empty(2, fan_in, fan_out).uniform_(-bound, bound)))
+            self.biases.append(nn.Parameter(torch.empty(2, 1, fan_out).uniform_(-bound, bound)))
 
     def forward(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
-        return self.net(torch.cat([self.scaler(obs), action], dim=1)).squeeze(1)
+        x = torch.cat([self.scaler(obs), action], dim=1).expand(2, -1, -1)
+        last = len(self.weights) - 1
+        for i, (weight, bias) in enumerate(zip(self.weights, self.biases, strict=True)):
+            x = torch.baddbmm(bias, x, weight)
+            if i < last:
+                x = torch.relu(x)
+        return x.squeeze(2)
 
 
 def build_policy(config: TD3Config) -> Actor:
@@ -139,15 +154,11 @@ class TD3Agent:
         self.rng = np.random.default_rng(self.seed)
         self.torch_rng = torch.Generator().manual_seed(self.seed)  # the smoothing and CAPS noise
         self.actor = build_policy(cfg)
-        self.critic1 = Critic(tuple(cfg.critic_hidden), cfg.obs_scaling)
-        self.critic2 = Critic(tuple(cfg.critic_hidden), cfg.obs_scaling)
+        self.critics = TwinCritic(tuple(cfg.critic_hidden), cfg.obs_scaling)
         self.actor_target = copy.deepcopy(self.actor)
-        self.critic1_target = copy.deepcopy(self.critic1)
-        self.critic2_target = copy.deepcopy(self.critic2)
+        self.critics_target = copy.deepcopy(self.critics)
         self.actor_optimizer = torch.optim.Adam(self.actor.parameters(), lr=cfg.actor_lr)
-        self.critic_optimizer = torch.optim.Adam(
-            [*self.critic1.parameters(), *self.critic2.parameters()], lr=cfg.critic_lr
-        )
+        self.critic_optimizer = torch.optim.Adam(self.critics.parameters(), lr=cfg.critic_lr)
         self.buffer = ReplayBuffer(cfg.buffer_size, (1,), np.float32, self.rng)
 
     @property
@@ -192,38 +203,39 @@ class TD3Agent:
             # Target-policy smoothing: clipped noise drawn independently for every sample.
             noise = (self._randn(b["actions"]) * cfg.policy_noise).clamp(-cfg.noise_clip, cfg.noise_clip)
             next_actions = (self.actor_target(b["next_obs"]) + noise).clamp(-1.0, 1.0)
-            next_q1 = self.critic1_target(b["next_obs"], next_actions)
-            next_q = torch.min(next_q1, self.critic2_target(b["next_obs"], next_actions))
+            next_q = self.critics_target(b["next_obs"], next_actions).min(dim=0).values  # clipped double-Q
             target_q = b["rewards"] * cfg.reward_scale + cfg.gamma * (1.0 - b["terminals"]) * next_q
-        q1 = self.critic1(b["obs"], b["actions"])
-        q2 = self.critic2(b["obs"], b["actions"])
-        critic_loss = F.mse_loss(q1, target_q) + F.mse_loss(q2, target_q)
+        q = self.critics(b["obs"], b["actions"])
+        critic_loss = F.mse_loss(q[0], target_q) + F.mse_loss(q[1], target_q)
         self.critic_optimizer.zero_grad()
         critic_loss.backward()
         if cfg.grad_clip_norm > 0:
-            critic_parameters = [*self.critic1.parameters(), *self.critic2.parameters()]
-            nn.utils.clip_grad_norm_(critic_parameters, cfg.grad_clip_norm)
+            nn.utils.clip_grad_norm_(self.critics.parameters(), cfg.grad_clip_norm)
         self.critic_optimizer.step()
         self.gradient_steps += 1
-        stats = {"critic_loss": critic_loss.item(), "q": q1.mean().item()}
+        stats = {"critic_loss": critic_loss.item(), "q": q[0].mean().item()}
 
         if self.gradient_steps % cfg.policy_delay == 0:
-            action = self.actor(b["obs"])
-            actor_loss = -self.critic1(b["obs"], action).mean()
+            # The actor on s, and for CAPS on s' and on s + noise, in one pass.
+            views = [b["obs"]]
             if cfg.caps_temporal > 0:
-                next_action = self.actor(b["next_obs"])
-                actor_loss = actor_loss + cfg.caps_temporal * (action - next_action).abs().mean()
+                views.append(b["next_obs"])
             if cfg.caps_spatial > 0:
-                nearby = b["obs"] + cfg.caps_sigma * self._randn(b["obs"])
-                actor_loss = actor_loss + cfg.caps_spatial * (action - self.actor(nearby)).abs().mean()
+                views.append(b["obs"] + cfg.caps_sigma * self._randn(b["obs"]))
+            actions = self.actor(torch.cat(views)).split(len(b["obs"]))
+            action = actions[0]
+            actor_loss = -self.critics(b["obs"], action)[0].mean()
+            if cfg.caps_temporal > 0:
+                actor_loss = actor_loss + cfg.caps_temporal * (action - actions[1]).abs().mean()
+            if cfg.caps_spatial > 0:
+                actor_loss = actor_loss + cfg.caps_spatial * (action - actions[-1]).abs().mean()
             self.actor_optimizer.zero_grad()
             actor_loss.backward()
             if cfg.grad_clip_norm > 0:
                 nn.utils.clip_grad_norm_(self.actor.parameters(), cfg.grad_clip_norm)
             self.actor_optimizer.step()
             soft_update(self.actor_target, self.actor, cfg.tau)
-            soft_update(self.critic1_target, self.critic1, cfg.tau)
-            soft_update(self.critic2_target, self.critic2, cfg.tau)
+            soft_update(self.critics_target, self.critics, cfg.tau)
             stats["actor_loss"] = actor_loss.item()
         return stats
 
@@ -231,11 +243,9 @@ class TD3Agent:
     def state_dict(self) -> dict:
         return {
             "actor": self.actor.state_dict(),
-            "critic1": self.critic1.state_dict(),
-            "critic2": self.critic2.state_dict(),
+            "critics": self.critics.state_dict(),
             "actor_target": self.actor_target.state_dict(),
-            "critic1_target": self.critic1_target.state_dict(),
-            "critic2_target": self.critic2_target.state_dict(),
+            "critics_target": self.critics_target.state_dict(),
             "actor_optimizer": self.actor_optimizer.state_dict(),
             "critic_optimizer": self.critic_optimizer.state_dict(),
             "gradient_steps": self.gradient_steps,
@@ -245,8 +255,8 @@ class TD3Agent:
         }
 
     def load_state_dict(self, state: dict) -> None:
-        for name in ("actor", "critic1", "critic2", "actor_target", "critic1_target", "critic2_target",
-                     "actor_optimizer", "critic_optimizer"):
+        names = ("actor", "critics", "actor_target", "critics_target", "actor_optimizer", "critic_optimizer")
+        for name in names:
             getattr(self, name).load_state_dict(state[name])
         self.gradient_steps = int(state["gradient_steps"])
         self.transitions = int(state["transitions"])

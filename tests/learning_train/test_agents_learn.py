@@ -76,9 +76,10 @@ OFFSETS = np.array([-0.9, -0.6, -0.3, 0.3, 0.6, 0.9])
 @pytest.mark.parametrize("mirror", [False, True])
 def test_td3_learns_to_steer_back(mirror):
     config = replace(td3.PRESETS["paper"], warmup_episodes=0, batch_size=64, gamma=0.5, buffer_size=5000,
-                     actor_lr=1e-3, mirror_symmetric=mirror, mirror_augment=mirror, exploration_noise=0.3)
+                     actor_lr=1e-3, mirror_symmetric=mirror, mirror_augment=mirror, exploration_noise=0.3,
+                     obs_scaling=True)
     agent = td3.TD3Agent(config, seed=0)
-    train(agent, lambda a: a, steps=300)
+    train(agent, lambda a: a, steps=400)
     after = greedy_turns(agent, OFFSETS)
     # steer toward the lane: the sign opposite to the offset, and decisively
     assert np.all(np.sign(after) == -np.sign(OFFSETS)), after

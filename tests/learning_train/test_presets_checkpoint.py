@@ -32,9 +32,9 @@ def test_td3_paper_preset_is_the_paper():
     agent = td3.TD3Agent(p)
     linears = [m for m in agent.actor.net if isinstance(m, torch.nn.Linear)]
     assert [(m.in_features, m.out_features) for m in linears] == [(12, 64), (64, 64), (64, 32), (32, 1)]
-    for critic in (agent.critic1, agent.critic2):
-        linears = [m for m in critic.net if isinstance(m, torch.nn.Linear)]
-        assert [(m.in_features, m.out_features) for m in linears] == [(13, 64), (64, 64), (64, 32), (32, 1)]
+    # two critics, each 13 -> 64 -> 64 -> 32 -> 1
+    shapes = [tuple(w.shape) for w in agent.critics.weights]
+    assert shapes == [(2, 13, 64), (2, 64, 64), (2, 64, 32), (2, 32, 1)]
     out = agent.actor(torch.full((4, 12), 50.0))  # tanh output: bounded
     assert torch.all(out.abs() <= 1.0)
     assert (p.actor_lr, p.critic_lr, p.batch_size, p.gamma, p.tau) == (1e-4, 1e-3, 32, 0.99, 0.005)
