@@ -55,6 +55,8 @@ CAMERA_FPS = 30.0  # the D435 colour stream
 # are only reached when a fault keeps bytes from arriving; normally each hand-over takes microseconds.
 HANDOVER_TIMEOUT_S = 0.05
 HANDOVER_POLL_S = 0.0002
+# Virtual times closer than this are the same instant: cycle times add up periods in floating point.
+SAME_INSTANT_S = 1e-9
 
 
 # --- the clock --------------------------------------------------------------------------------------
@@ -117,10 +119,13 @@ class Crash:
 class World:
     """The simulated track and the emulated base, stepped together on the virtual clock.
 
-    ``advance_to(t)`` steps the emulator through every camera tick up to ``t``; at each tick it records
-    the true pose (for :class:`SimCamera` and the path), follows the robot's arc length along the
-    centre line, applies the crash rule and runs the events scheduled for that time; at both ends it
-    hands over with the driver (module docstring). ``driver`` is None until the driver is open.
+    ``advance_to(t)`` integrates the emulator up to ``t``, stopping on the way only where something
+    happens: at the newest camera tick at or before ``t`` (the true pose there is what
+    :class:`SimCamera` renders; the daemon reads at cycle times, which are ticks) and at the events
+    scheduled for a drill. At ``t`` it records the true pose (the path), follows the robot's arc length
+    along the centre line and applies the crash rule, once per control cycle as the simulator does
+    once per step. At both ends it hands over with the driver (module docstring); ``driver`` is None
+    until the driver is open.
 
     Like the simulator (offline/sim.py), the robot only meets the stretch of track from WORLD_BEHIND
     units behind to the camera's range + WORLD_AHEAD ahead of its arc length: on a closed track (the
@@ -139,7 +144,7 @@ class World:
         self.unit_length_m = unit_length_m
         self.driver = None
         self.crash: Crash | None = None
-        self.on_tick: Callable[[World], None] | None = None  # called after every camera tick
+        self.on_advance: Callable[[World], None] | None = None  # called at the end of every advance
         self._events: list[tuple[float, int, Callable[[], None]]] = []
         self.handover_timeouts = 0  # hand-overs that waited in vain (faults on the line)
         # Arc length of every marker along the centre line (finish: the track's end), for the window.
@@ -152,9 +157,10 @@ class World:
         self.s = 0.0  # the robot's arc length along the centre line, units
         x, y, yaw = track.start_pose(start)
         emulator.set_pose(x * unit_length_m, y * unit_length_m, yaw)
-        self.camera_tick = round(clock.now() * CAMERA_FPS)  # newest tick reached, 1 / CAMERA_FPS s each
-        self.path: list[tuple[float, float, float, float]] = []  # (t, x, y, yaw) per tick, units
-        self._record_tick()
+        self.camera_tick = math.floor(clock.now() * CAMERA_FPS + 1e-6)  # newest tick, 1 / CAMERA_FPS s
+        self.tick_pose = self.pose_units()  # the true pose at that tick
+        self.path: list[tuple[float, float, float, float]] = []  # (t, x, y, yaw) per advance, units
+        self._observe()
 
     # ground truth
     def pose_units(self) -> tuple[float, float, float]:
@@ -162,23 +168,16 @@ class World:
         x_m, y_m, yaw = self.emulator.pose
         return x_m / self.unit_length_m, y_m / self.unit_length_m, yaw
 
-    @property
-    def tick_pose(self) -> tuple[float, float, float]:
-        """The true pose at the newest camera tick."""
-        return self.path[-1][1:]
-
     def progress(self) -> float:
         """Fraction of the track's pair midpoints passed (0..1), from the arc length as the simulator."""
         return float(self.track.progress_at(self.s))
 
     def window(self) -> slice:
         """The markers that exist for the robot now (indices into the track's marker arrays)."""
-        lo = np.searchsorted(self._marker_s, self._vertex_s() - self._behind, side="left")
-        hi = np.searchsorted(self._marker_s, self._vertex_s() + self._ahead, side="right")
+        vertex_s = float(self.track.centerline_s[self._vertex])
+        lo = np.searchsorted(self._marker_s, vertex_s - self._behind, side="left")
+        hi = np.searchsorted(self._marker_s, vertex_s + self._ahead, side="right")
         return slice(int(lo), int(hi))
-
-    def _vertex_s(self) -> float:
-        return float(self.track.centerline_s[self._vertex])
 
     def schedule(self, t: float, action: Callable[[], None]) -> None:
         """Run ``action`` when virtual time reaches ``t`` (s), e.g. a fault of a drill."""
@@ -188,32 +187,38 @@ class World:
     # stepping
     def advance_to(self, t: float) -> None:
         self._deliver_commands()
+        # The newest camera tick at or before t; a cycle time a rounding error short of a tick is that
+        # tick (the daemon adds up periods).
+        tick = math.floor((t + SAME_INSTANT_S) * CAMERA_FPS)
+        tick_t = tick / CAMERA_FPS
         while self.clock.now() < t:
-            tick_t = (self.camera_tick + 1) / CAMERA_FPS
-            event_t = self._events[0][0] if self._events else math.inf
-            # A cycle time a rounding error short of a tick is that tick (the daemon adds up periods).
-            stop = min(tick_t if tick_t <= t + 1e-9 else t, event_t)
+            stop = t
+            if self._events and self._events[0][0] < t - SAME_INSTANT_S:
+                stop = self._events[0][0]
+            if tick > self.camera_tick and self.clock.now() < tick_t < stop - SAME_INSTANT_S:
+                stop = tick_t
             # The clock first: feedback emitted in this step is received at its end, so the newest
             # packet's receive time (the driver's link check) is the same in every run.
             dt = max(0.0, stop - self.clock.now())
             self.clock.advance(stop)
             self.emulator.step(dt)
-            if stop == tick_t:
-                self.camera_tick += 1
-                self._record_tick()
-            while self._events and self._events[0][0] <= stop:
+            if tick > self.camera_tick and stop >= tick_t - SAME_INSTANT_S:
+                self.camera_tick, self.tick_pose = tick, self.pose_units()
+            while self._events and self._events[0][0] <= stop + SAME_INSTANT_S:
                 self._events.pop(0)[2]()
                 self._deliver_commands()
+        self._observe()
         self._await_feedback()
 
-    def _record_tick(self) -> None:
+    def _observe(self) -> None:
+        """At the end of an advance: the path, the arc length, the crash rule, the progress callback."""
         pose = self.pose_units()
-        self.path.append((self.camera_tick / CAMERA_FPS, *pose))
+        self.path.append((self.clock.now(), *pose))
         self._follow_centerline(pose)
         if self.crash is None:
             self._check_crash(pose)
-        if self.on_tick is not None:
-            self.on_tick(self)
+        if self.on_advance is not None:
+            self.on_advance(self)
 
     def _follow_centerline(self, pose) -> None:
         """The nearest centre-line piece, searched near the last one (as offline/sim.py does)."""
@@ -346,7 +351,7 @@ class SilResult:
     cycles: int
     virtual_s: float  # from the daemon's first cycle to the end of the run
     wall_s: float
-    path: np.ndarray  # (T, 4) t, x, y, yaw at every camera tick, track units
+    path: np.ndarray  # (T, 4) t, x, y, yaw at every control cycle from the first, track units
     track: object = None  # the offline.track.Track raced (with its noise)
     handover_timeouts: int = 0
 
@@ -493,12 +498,13 @@ class SilSession:
         wall_s = time.perf_counter() - wall0
         reason = result.stop_reasons[-1] if result.stop_reasons else None
         finished = reason == "finish"
+        path = np.array([p for p in self.world.path if p[0] >= self.t_start - SAME_INSTANT_S])
         return SilResult(
             label=self.label, spec=self.spec, start=self.start,
             log_path=result.log_paths[-1] if result.log_paths else None, stop_reason=reason,
             crash=self.world.crash, progress=1.0 if finished else self.world.progress(),
             cycles=result.cycles, virtual_s=self.clock.now() - self.t_start, wall_s=wall_s,
-            path=np.array(self.world.path), track=self.track, handover_timeouts=self.world.handover_timeouts,
+            path=path, track=self.track, handover_timeouts=self.world.handover_timeouts,
         )
 
     def close(self) -> None:
@@ -528,7 +534,7 @@ def run_once(policy: str, spec: str, start: str = "C", *, log_dir, progress: boo
                 if passed != bar.n:
                     bar.update(passed - bar.n)
 
-            session.world.on_tick = show
+            session.world.on_advance = show
             return session.run()
 
 
