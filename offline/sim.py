@@ -15,9 +15,9 @@ Camera (CameraModel): a marker is detected when all of these hold -
     the line to the camera);
   - no nearer marker hides it: each marker covers an interval of horizontal and of vertical image
     slope (its two ends; its bottom and top edges seen from the camera height); a detected-range
-    marker whose rectangle overlaps a nearer one's is hidden. Only markers of the OCCLUSION_PAIRS
-    nearest pairs either side along the track are tested as occluders (cheap, and the only ones that
-    line up with a marker on this layout).
+    marker whose rectangle overlaps a nearer one's is hidden. Only markers at most OCCLUDER_SPAN
+    places apart in track order (3 to 4 pairs) are tested against each other: cheap, and on this
+    layout the markers that line up are those of the same side two pairs apart (same height).
 Then, optionally: Gaussian noise on x and z with a standard deviation proportional to the distance,
 dropout of single detections, and a latency of whole steps (the policy sees older detections; the
 crash check uses the true pose). Every random draw comes from the simulator's seeded generator.
@@ -58,9 +58,9 @@ from onboard.state import build_state, find_pair, finish_seen, reward
 
 STEP_S = 1.0 / C.CONTROL_RATE_HZ
 STEP_UNITS = C.LINEAR_SPEED_UNITS_S * STEP_S  # 0.1 units per step
-WORLD_BEHIND = 1.5  # units of track behind the robot that exist for it
+WORLD_BEHIND = 1.0  # units of track behind the robot that exist for it (none behind it is seen or hit)
 WORLD_AHEAD = 1.5  # units of track beyond the camera's max range that exist for it
-OCCLUSION_PAIRS = 3  # occluders are tested among the markers of this many pairs before and after
+OCCLUDER_SPAN = 7  # occluders are tested among the markers at most this many places away in track order
 
 
 @dataclass(frozen=True)
@@ -119,7 +119,7 @@ class _TrackBank:
         t = len(self.tracks)
         nv = np.array([len(tr.centerline) for tr in self.tracks])
         nm = np.array([len(tr.marker_ids) for tr in self.tracks])
-        kc = int(nv.max())
+        self.kc = kc = int(nv.max())
         # Markers that exist for a robot near each centre-line vertex: a contiguous index window.
         lo = np.zeros((t, kc), dtype=np.int64)
         hi = np.zeros((t, kc), dtype=np.int64)
@@ -132,6 +132,7 @@ class _TrackBank:
             )
         self.window = max(int((hi - lo).max()), 1)  # K: candidate markers per robot per step
         self.cand_lo = lo
+        self.occlusion_offsets = range(1, min(OCCLUDER_SPAN, self.window - 1) + 1)
         mpad = int(nm.max()) + self.window
         self.marker_xy = np.full((t, mpad, 2), _FAR)  # padding: far away, so never seen nor hit
         self.marker_yaw = np.zeros((t, mpad))
@@ -143,7 +144,7 @@ class _TrackBank:
         self.cl_s = np.zeros((t, kc))
         self.num_vertices = nv
         self.passed = np.zeros((t, kc), dtype=np.int64)  # pairs passed at each vertex
-        self.next_pair_s = np.full((t, kc, 2), np.inf)  # the next two pairs' arc lengths after a vertex
+        self.next_pair_s = np.full((2, t, kc), np.inf)  # the next two pairs' arc lengths after a vertex
         self.num_pairs = np.array([tr.num_pairs for tr in self.tracks])
         self.start = np.zeros((t, 3, 3))  # (track, L/C/R, x y yaw)
         for i, tr in enumerate(self.tracks):
@@ -159,8 +160,8 @@ class _TrackBank:
             passed = np.searchsorted(tr.pair_s, self.cl_s[i] + 1e-9, side="right")
             self.passed[i] = passed
             pair_s = np.append(tr.pair_s, [np.inf, np.inf])
-            self.next_pair_s[i, :, 0] = pair_s[passed]
-            self.next_pair_s[i, :, 1] = pair_s[passed + 1]
+            self.next_pair_s[0, i] = pair_s[passed]
+            self.next_pair_s[1, i] = pair_s[passed + 1]
             for k, name in enumerate(START_NAMES):
                 self.start[i, k] = tr.start_pose(name)
         cl_len2 = np.maximum(np.einsum("tkj,tkj->tk", self.cl_ab, self.cl_ab), 1e-18)
@@ -173,7 +174,9 @@ class _TrackBank:
 START_NAMES = ("L", "C", "R")
 _FAR = 1e4  # units: where padding markers stand
 _CL_STEP_MAX = 0.25  # the centre line's vertex spacing bound (offline/track.py CENTERLINE_STEP)
-_TRACK_WINDOW = np.arange(-1, 3)  # centre-line pieces searched around a robot's last one each step
+# Centre-line pieces searched around a robot's last one each step: pieces are 0.25 units or shorter
+# (whole straights and arcs cut evenly), a step is 0.1 units.
+_TRACK_WINDOW = np.arange(-1, 3)
 
 
 @lru_cache(maxsize=512)
@@ -240,7 +243,8 @@ class BatchSim:
         # Per-robot state.
         self._track = np.zeros(n, dtype=np.int64)
         self._pose = np.zeros((n, 3))
-        self._vertex = np.zeros(n, dtype=np.int64)
+        self._vertex = np.zeros(n, dtype=np.int64)  # centre-line piece of each robot on its track
+        self._piece = np.zeros(n, dtype=np.int64)  # the same, numbered flat over the bank
         self._s = np.zeros(n)
         self._deviation = np.zeros(n)
         self._steps = np.zeros(n, dtype=np.int64)
@@ -437,29 +441,33 @@ class BatchSim:
         self._follow_centerline(slice(None))
 
     def _follow_centerline(self, rows) -> None:
-        """Each robot's nearest centre-line piece (searched near its last one), arc length and deviation."""
+        """Each robot's nearest centre-line piece (searched near its last one), arc length and deviation.
+
+        Pieces are numbered flat over the bank (track * Kc + vertex), so one `take` serves every table.
+        """
         bank = self._bank
         tr = self._track[rows]
-        vi = np.clip(self._vertex[rows][:, None] + _TRACK_WINDOW, 0, bank.max_vertex[tr][:, None])
-        flat = tr[:, None] * bank.cl_s.shape[1] + vi
+        first = tr * bank.kc
+        window = self._vertex[rows][:, None] + _TRACK_WINDOW
+        flat = np.clip(window + first[:, None], first[:, None], (first + bank.max_vertex[tr])[:, None])
         ax, ay, abx, aby, len2 = (np.take(table, flat) for table in bank.centerline_pieces)
         rx, ry = self._pose[rows, 0][:, None] - ax, self._pose[rows, 1][:, None] - ay
         t = np.clip((rx * abx + ry * aby) / len2, 0.0, 1.0)
         d2 = (rx - t * abx) ** 2 + (ry - t * aby) ** 2
-        best = np.argmin(d2, axis=1)
-        pick = np.arange(len(best))
-        v = vi[pick, best]
-        self._vertex[rows] = v
-        self._s[rows] = bank.cl_s[tr, v] + t[pick, best] * np.sqrt(len2[pick, best])
-        self._deviation[rows] = np.sqrt(d2[pick, best])
+        best = np.argmin(d2, axis=1)[:, None]
+        piece = np.take_along_axis(flat, best, axis=1)[:, 0]
+        self._vertex[rows] = piece - first
+        self._piece[rows] = piece
+        along = np.take_along_axis(t * np.sqrt(len2), best, axis=1)[:, 0]
+        self._s[rows] = np.take(bank.cl_s, piece) + along
+        self._deviation[rows] = np.sqrt(np.take_along_axis(d2, best, axis=1)[:, 0])
 
     def _progress(self) -> np.ndarray:
         """Fraction of pair midpoints passed, from each robot's arc length."""
-        bank = self._bank
-        tr, v, s = self._track, self._vertex, self._s + 1e-9
-        nxt = bank.next_pair_s[tr, v]
-        passed = bank.passed[tr, v] + (s >= nxt[:, 0]) + (s >= nxt[:, 1])
-        return passed / bank.num_pairs[tr]
+        bank, piece, s = self._bank, self._piece, self._s + 1e-9
+        passed = np.take(bank.passed, piece) + (s >= np.take(bank.next_pair_s[0], piece))
+        passed += s >= np.take(bank.next_pair_s[1], piece)
+        return passed / bank.num_pairs[self._track]
 
     # --- camera -----------------------------------------------------------------------------------
     def _detect(self, rows):
@@ -501,7 +509,7 @@ class BatchSim:
 
         # Occlusion by a nearer marker among the neighbours along the track (NaN never overlaps).
         hidden = np.zeros_like(visible)
-        for o in range(1, min(2 * OCCLUSION_PAIRS + 2, self.window)):
+        for o in self._bank.occlusion_offsets:
             a, b = slice(None, -o), slice(o, None)  # marker j - o and marker j
             overlap = (tlo[a] < thi[b]) & (tlo[b] < thi[a]) & (bottom[a] < top[b]) & (bottom[b] < top[a])
             a_nearer = z[a] < z[b]
@@ -522,7 +530,7 @@ class BatchSim:
 
         Kept in (K, N) caches and refreshed only for robots whose window moved (every few steps).
         """
-        start = self._bank.cand_lo[self._track, self._vertex]
+        start = np.take(self._bank.cand_lo, self._piece)
         moved = np.flatnonzero(start != self._cache_start)
         if moved.size:
             flat = self._offsets[:, None] + (self._row_base[moved] + start[moved])

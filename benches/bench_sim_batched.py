@@ -1,0 +1,72 @@
+"""Batched env-steps per second of BatchSim on random two-segment tracks (the paper's training).
+
+N = 1, 64, 1024, 4096 robots, random steering in [-0.4, 0.4] rad/s (short episodes: auto-reset is
+part of the cost) and the pursuit baseline (long episodes), plus the Gymnasium VectorEnv at N = 4096.
+Prints the median and the best of several timed runs.
+
+    python benches/bench_sim_batched.py
+"""
+
+import statistics
+import time
+
+import gymnasium as gym
+import numpy as np
+
+import offline  # noqa: F401  (registers the environments)
+from offline.sim import BatchSim
+from onboard.pursuit import pursuit_angular_velocity
+
+SIZES = (1, 64, 1024, 4096)
+ENV_STEPS, REPEATS = 400_000, 5
+
+
+def time_sim(n: int, policy: str) -> list[float]:
+    sim = BatchSim(n, seed=0)
+    sim.reset()
+    rng = np.random.default_rng(0)
+    steps = max(20, ENV_STEPS // n // REPEATS)
+    theta, has_pair = np.zeros(n), np.zeros(n, bool)
+    for _ in range(50):  # warm up: episodes at all stages
+        _, _, _, _, info = sim.step(pursuit_angular_velocity(theta, has_pair))
+        theta, has_pair = info["theta"], info["has_pair"]
+    rates = []
+    for _ in range(REPEATS):
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            if policy == "random":
+                w = rng.uniform(-0.4, 0.4, n)
+            else:
+                w = pursuit_angular_velocity(theta, has_pair)
+            _, _, _, _, info = sim.step(w)
+            theta, has_pair = info["theta"], info["has_pair"]
+        rates.append(n * steps / (time.perf_counter() - t0))
+    return rates
+
+
+def time_vector_env(n: int) -> list[float]:
+    envs = gym.make_vec("racer/ArucoTrack-v0", num_envs=n)
+    envs.reset(seed=0)
+    envs.action_space.seed(0)
+    steps, rates = max(20, ENV_STEPS // n // REPEATS), []
+    for _ in range(REPEATS):
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            envs.step(envs.action_space.sample())
+        rates.append(n * steps / (time.perf_counter() - t0))
+    return rates
+
+
+def report(name: str, rates: list[float]) -> None:
+    print(f"{name:42s} median {statistics.median(rates):10.0f} env-steps/s   best {max(rates):10.0f}")
+
+
+def main() -> None:
+    for n in SIZES:
+        report(f"BatchSim N={n:5d}, random steering", time_sim(n, "random"))
+        report(f"BatchSim N={n:5d}, pursuit baseline", time_sim(n, "pursuit"))
+    report("VectorEnv (gymnasium) N= 4096, random", time_vector_env(4096))
+
+
+if __name__ == "__main__":
+    main()

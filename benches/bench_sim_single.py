@@ -1,0 +1,65 @@
+"""Steps per second of one simulated robot through the Gymnasium API (gymnasium.make, all wrappers).
+
+Random actions from the action space (episodes end often, so resets are included) and the pursuit
+baseline (long episodes). Prints the median and the best of several timed runs.
+
+    python benches/bench_sim_single.py
+"""
+
+import statistics
+import time
+
+import gymnasium as gym
+import numpy as np
+
+import offline  # noqa: F401  (registers the environments)
+from onboard.contract import TD3_MAX_ANGULAR_VELOCITY
+from onboard.pursuit import pursuit_angular_velocity
+
+STEPS, REPEATS = 3000, 5
+
+
+def time_random(env_id: str) -> list[float]:
+    env = gym.make(env_id)
+    env.reset(seed=0)
+    env.action_space.seed(0)
+    rates = []
+    for _ in range(REPEATS):
+        t0 = time.perf_counter()
+        for _ in range(STEPS):
+            _, _, term, trunc, _ = env.step(env.action_space.sample())
+            if term or trunc:
+                env.reset()
+        rates.append(STEPS / (time.perf_counter() - t0))
+    return rates
+
+
+def time_pursuit() -> list[float]:
+    env = gym.make("racer/ArucoTrack-v0")
+    env.reset(seed=0)
+    theta, has_pair, rates = 0.0, False, []
+    for _ in range(REPEATS):
+        t0 = time.perf_counter()
+        for _ in range(STEPS):
+            w = pursuit_angular_velocity(theta, has_pair)
+            action = np.array([w / TD3_MAX_ANGULAR_VELOCITY], dtype=np.float32)
+            _, _, term, trunc, info = env.step(action)
+            theta, has_pair = info["theta"], info["has_pair"]
+            if term or trunc:
+                env.reset()
+                theta, has_pair = 0.0, False
+        rates.append(STEPS / (time.perf_counter() - t0))
+    return rates
+
+
+def main() -> None:
+    for name, rates in (
+        ("ArucoTrack-v0, random actions", time_random("racer/ArucoTrack-v0")),
+        ("ArucoTrackDiscrete-v0, random actions", time_random("racer/ArucoTrackDiscrete-v0")),
+        ("ArucoTrack-v0, pursuit baseline", time_pursuit()),
+    ):
+        print(f"{name:40s} median {statistics.median(rates):8.0f} steps/s   best {max(rates):8.0f} steps/s")
+
+
+if __name__ == "__main__":
+    main()
