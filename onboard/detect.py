@@ -63,34 +63,36 @@ def marker_object_points(size: float) -> np.ndarray:
 
 
 def refine_corners_on_edges(
-    grey: np.ndarray, corners: np.ndarray, cells: int, *, samples: int = 8, passes: int = 2
+    grey: np.ndarray, corners: np.ndarray, cells: int, *, samples: int = 8, reach_cells=(0.8, 0.45)
 ) -> np.ndarray:
     """Corners (K, 4, 2) TL TR BR BL moved to the intersections of the marker's fitted side lines.
 
     Corner detectors put the corner of a blurred convex square (any real or area-sampled image of a
     black border on a white pad) a few tenths of a pixel inside the true corner, which reads as a
-    1-3 % too long distance. Edges do not have that bias: along each side, ``samples`` profiles across
-    the edge (within 0.45 of a bit cell, so no neighbouring edge enters) locate the dark-to-bright
-    step at its gradient centroid; a total-least-squares line through those points per side, and the
-    intersection of neighbouring lines, give the corners. A marker with a side of too little contrast,
-    or with corners that would move more than half a bit cell (at least 2 px), keeps ArUco's corners.
+    1-3 % too long distance, and blur can pull them a few pixels off. Edges do not have that bias:
+    along each side, ``samples`` profiles across the edge locate the dark-to-bright step (going
+    outward) at the gradient centroid of the strong rise nearest the current estimate; a
+    total-least-squares line through those points per side, and the intersection of neighbouring
+    lines, give the corners. One pass per ``reach_cells`` entry, each searching that many bit cells
+    either side of the current line: within 0.8 cells the marker itself has no other dark-to-bright
+    step (the next is at the inner bits, 2 cells in; the pad's outer edge is bright-to-dark). A marker
+    with a side of too little contrast, or with corners that would move more than 0.75 of a bit cell
+    (at least 2 px), keeps ArUco's corners.
     """
     corners = np.asarray(corners, dtype=np.float64).reshape(-1, 4, 2)
     refined = corners.copy()
     grey = grey.astype(np.float32)
-    # ArUco's corners can be off by a pixel or two; further than half a bit cell is another edge.
-    max_shift = np.maximum(
-        2.0, 0.5 * np.linalg.norm(np.roll(corners, -1, axis=1) - corners, axis=2).min(axis=1) / cells
-    )
+    cell_px = np.linalg.norm(np.roll(corners, -1, axis=1) - corners, axis=2).min(axis=1) / cells
+    max_shift = np.maximum(2.0, 0.75 * cell_px)
     along = np.linspace(0.2, 0.8, samples)  # stay clear of the corners themselves
     across = np.linspace(-1.0, 1.0, 17)  # profile positions, in units of the search half-width
-    for _ in range(passes):
+    for reach in reach_cells:
         start, side = refined, np.roll(refined, -1, axis=1) - refined  # side i runs corner i -> i + 1
         length = np.linalg.norm(side, axis=2)
         unit = side / np.maximum(length, 1e-9)[..., None]
         # TL TR BR BL run clockwise on screen (y down), so (u_y, -u_x) points out of the marker.
         outward = np.stack([unit[..., 1], -unit[..., 0]], axis=-1)
-        half = np.clip(0.45 * length / cells, 0.75, 4.0)  # (K, 4) px
+        half = np.clip(reach * length / cells, 0.75, 6.0)  # (K, 4) px
         base = start[:, :, None, :] + along[None, None, :, None] * side[:, :, None, :]  # (K, 4, S, 2)
         offsets = across[None, None, :] * half[..., None]  # (K, 4, T)
         points = base[:, :, :, None, :] + offsets[:, :, None, :, None] * outward[:, :, None, None, :]
@@ -100,7 +102,16 @@ def refine_corners_on_edges(
         profile = profile.reshape(points.shape[:-1])  # (K, 4, S, T)
         rise = np.diff(profile, axis=-1)  # dark inside -> bright outside is a positive step
         peak = rise.max(axis=-1, keepdims=True)
-        weight = np.maximum(rise - 0.2 * peak, 0.0)  # drop noise and the flat parts of the profile
+        # Weigh only the run of rising samples around the strong step nearest the current line, so
+        # the edge of a neighbouring pad or marker in the window cannot join in.
+        rising = rise > 0.2 * peak
+        index = np.arange(rise.shape[-1])
+        nearness = np.abs(index - (rise.shape[-1] - 1) / 2.0)
+        top = np.argmin(np.where(rise >= 0.5 * peak, nearness, np.inf), axis=-1)[..., None]
+        run_start = np.where(~rising & (index < top), index, -1).max(axis=-1, keepdims=True)
+        run_end = np.where(~rising & (index > top), index, rise.shape[-1]).min(axis=-1, keepdims=True)
+        in_run = (index > run_start) & (index < run_end)
+        weight = np.where(in_run, rise - 0.2 * peak, 0.0)  # less the noise floor
         mid = 0.5 * (offsets[..., 1:] + offsets[..., :-1])[:, :, None, :]
         total = weight.sum(axis=-1)
         shift = (weight * mid).sum(axis=-1) / np.maximum(total, 1e-9)  # (K, 4, S) px along outward
@@ -159,6 +170,8 @@ class MarkerDetector:
         self.refine_edges = refine_edges
         params = cv2.aruco.DetectorParameters()
         params.cornerRefinementMethod = cv2.aruco.CORNER_REFINE_SUBPIX
+        # Candidates smaller than the detections kept are not worth ArUco's time (a third of it).
+        params.minMarkerPerimeterRate = 4.0 * self.min_side_px / max(intrinsics.width, intrinsics.height)
         self._dictionary = aruco_dictionary(dictionary)
         self._detector = cv2.aruco.ArucoDetector(self._dictionary, params)
         self._object_points = marker_object_points(self.marker_size_m)
