@@ -179,7 +179,7 @@ class MarkerDetector:
         self._dist = np.ascontiguousarray(intrinsics.dist_coeffs)
 
     def detect_corners(self, image: np.ndarray) -> tuple[list[np.ndarray], np.ndarray]:
-        """Marker corners (each (4, 2) px, TL TR BR BL) and ids (K,) in a BGR or grey frame."""
+        """Marker corners (each (4, 2) px, TL TR BR BL) and ids (K,) in a BGR, BGRA or grey uint8 frame."""
         h, w = image.shape[:2]
         if (w, h) != (self.intrinsics.width, self.intrinsics.height):
             raise FrameSizeError(
@@ -187,7 +187,10 @@ class MarkerDetector:
                 f"{self.intrinsics.width}x{self.intrinsics.height}: calibrate at this size or set the "
                 f"camera to {self.intrinsics.width}x{self.intrinsics.height}"
             )
-        grey = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY) if image.ndim == 3 else image
+        if image.ndim == 2:
+            grey = image
+        else:
+            grey = cv2.cvtColor(image, cv2.COLOR_BGRA2GRAY if image.shape[2] == 4 else cv2.COLOR_BGR2GRAY)
         corners, ids, _ = self._detector.detectMarkers(grey)
         if ids is None or len(ids) == 0:
             return [], np.zeros(0, dtype=np.int64)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+import cv2
 import numpy as np
 import pytest
 
@@ -174,3 +175,11 @@ def test_marker_renderer_accepts_plain_arrays():
         Markers(np.array([4]), np.array([[1.0, 0.0]]), np.array([math.pi]), np.array([0.3]))
     )
     assert renderer.render((0.0, 0.0, 0.0)).shape == (480, 640, 3)
+
+
+@pytest.mark.parametrize("conversion", [None, cv2.COLOR_BGR2GRAY, cv2.COLOR_BGR2BGRA])
+def test_bgr_grey_and_bgra_frames_give_the_same_pose(render_markers, one_marker, conversion):
+    image, _ = render_markers(one_marker(3, 1.5, 0.2))
+    frame = image if conversion is None else cv2.cvtColor(image, conversion)
+    (d,) = MarkerDetector(D435_640X480).detect(frame)
+    assert d.id == 3 and d.z == pytest.approx(1.5, rel=0.01)
