@@ -45,39 +45,48 @@ def frames_with(markers: int, count: int, rng):
     return found
 
 
-def timed(function, repeats: int) -> float:
-    """Best-of-``repeats`` wall time of one call, s (the least disturbed by other processes)."""
-    best = math.inf
+def best_times(calls: list, repeats: int) -> np.ndarray:
+    """Best wall time (s) of each call over ``repeats`` rounds through all of them.
+
+    Rounds spread each call's repeats over the whole run, so a burst of load from other processes on
+    a shared machine spoils one round, not the figure.
+    """
+    best = np.full(len(calls), np.inf)
     for _ in range(repeats):
-        start = time.perf_counter()
-        function()
-        best = min(best, time.perf_counter() - start)
+        for k, call in enumerate(calls):
+            start = time.perf_counter()
+            call()
+            best[k] = min(best[k], time.perf_counter() - start)
     return best
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--frames", type=int, default=40)
-    parser.add_argument("--repeats", type=int, default=5, help="timings per frame (best is kept)")
+    parser.add_argument("--repeats", type=int, default=7, help="timing rounds (each frame's best is kept)")
+    parser.add_argument("--threads", type=int, default=None, help="cv2.setNumThreads (default: OpenCV's)")
     args = parser.parse_args()
+    if args.threads is not None:
+        cv2.setNumThreads(args.threads)
     rng = np.random.default_rng(1)
     scenes = frames_with(10, args.frames, rng)
     detector = MarkerDetector(scenes[0][0].intrinsics)
     aruco = MarkerDetector(scenes[0][0].intrinsics, refine_edges=False)
-    total, corners_only, refine, pose, render = [], [], [], [], []
+    calls = {"total": [], "corners": [], "refine": [], "pose": [], "render": []}
     for renderer, scene_pose, image in scenes:
         grey = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
         raw, _ = aruco.detect_corners(image)
         raw_array = np.array(raw)
-        total.append(timed(lambda image=image: detector.detect(image), args.repeats))
-        corners_only.append(timed(lambda image=image: aruco.detect_corners(image), args.repeats))
-        refine.append(timed(lambda g=grey, c=raw_array: refine_corners_on_edges(g, c, 6), args.repeats))
-        pose.append(timed(lambda c=raw: [detector.solve_pose(x) for x in c], args.repeats))
-        render.append(timed(lambda r=renderer, p=scene_pose: r.render(p), args.repeats))
+        calls["total"].append(lambda image=image: detector.detect(image))
+        calls["corners"].append(lambda image=image: aruco.detect_corners(image))
+        calls["refine"].append(lambda g=grey, c=raw_array: refine_corners_on_edges(g, c, 6))
+        calls["pose"].append(lambda c=raw: [detector.solve_pose(x) for x in c])
+        calls["render"].append(lambda r=renderer, p=scene_pose: r.render(p))
+    total, corners_only, refine, pose, render = (best_times(c, args.repeats) for c in calls.values())
     ms = lambda v: f"median {1000 * np.median(v):6.2f} ms  p90 {1000 * np.percentile(v, 90):6.2f} ms"  # noqa: E731
     print(
         f"{len(scenes)} frames of 640x480 with 10 detected markers, OpenCV {cv2.__version__}, "
-        f"{cv2.getNumThreads()} OpenCV threads, best of {args.repeats} per frame"
+        f"{cv2.getNumThreads()} OpenCV threads, best of {args.repeats} rounds per frame"
     )
     print(f"  detect (total)              {ms(total)}")
     print(f"    ArUco detection + SUBPIX  {ms(corners_only)}")
