@@ -68,13 +68,21 @@ def in_view(renderer, pose) -> np.ndarray:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--poses", type=int, default=300, help="robot poses per condition")
+    parser.add_argument(
+        "--aruco-corners-only",
+        action="store_true",
+        help="skip the edge-line corner refinement (for comparison)",
+    )
     args = parser.parse_args()
     rng = np.random.default_rng(0)
     tracks = [build_track(spec, noise=True, seed=k) for k, spec in enumerate(TRACKS)]
     renderers = [TrackRenderer(t) for t in tracks]
-    detector = MarkerDetector(renderers[0].intrinsics)
+    detector = MarkerDetector(renderers[0].intrinsics, refine_edges=not args.aruco_corners_only)
     per_track = max(1, args.poses // len(tracks))
-    print(f"{per_track * len(tracks)} poses per condition over {', '.join(TRACKS)} (track noise on)")
+    corners = "ArUco SUBPIX corners only" if args.aruco_corners_only else "edge-refined corners"
+    print(
+        f"{per_track * len(tracks)} poses per condition over {', '.join(TRACKS)} (track noise on), {corners}"
+    )
     print(
         f"{'condition':<18} {'n<=3m':>6} {'z err % med':>11} {'p95':>6} {'max':>6} "
         f"{'x err u med':>11} {'p95':>7} {'max':>7} {'false':>5}"
