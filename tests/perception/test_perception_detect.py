@@ -183,3 +183,31 @@ def test_bgr_grey_and_bgra_frames_give_the_same_pose(render_markers, one_marker,
     frame = image if conversion is None else cv2.cvtColor(image, conversion)
     (d,) = MarkerDetector(D435_640X480).detect(frame)
     assert d.id == 3 and d.z == pytest.approx(1.5, rel=0.01)
+
+
+@pytest.mark.parametrize("distance_m,yaw_deg", [(0.6, 0.0), (1.2, 30.0), (2.0, -40.0), (2.8, 15.0)])
+def test_pose_on_a_plain_perspective_warp(distance_m, yaw_deg):
+    # A frame made the way OpenCV's own ArUco tests make one (project the corners at a known pose,
+    # warp the marker image over the whole frame), independent of offline/render.py.
+    k = D435_640X480.camera_matrix
+    size_m = 0.1778 * 0.85
+    marker = cv2.aruco.generateImageMarker(
+        cv2.aruco.getPredefinedDictionary(cv2.aruco.DICT_4X4_1000), 23, 240
+    )
+    padded = cv2.copyMakeBorder(marker, 30, 30, 30, 30, cv2.BORDER_CONSTANT, value=255)
+    pad_m = size_m * padded.shape[0] / marker.shape[0]
+    yaw = math.radians(yaw_deg)
+    # Marker frame: +z out of the face toward the camera, turned about the vertical (camera y) axis.
+    rotation = np.array([[math.cos(yaw), 0, math.sin(yaw)], [0, 1, 0], [-math.sin(yaw), 0, math.cos(yaw)]])
+    rotation = rotation @ np.diag([1.0, -1.0, -1.0])
+    tvec = np.array([0.15 * distance_m, 0.05, distance_m])
+    pad_corners = marker_object_points(pad_m)
+    projected, _ = cv2.projectPoints(pad_corners, cv2.Rodrigues(rotation)[0], tvec, k, np.zeros(5))
+    n = padded.shape[0]
+    source = np.float32([[-0.5, -0.5], [n - 0.5, -0.5], [n - 0.5, n - 0.5], [-0.5, n - 0.5]])
+    homography = cv2.getPerspectiveTransform(source, projected.reshape(4, 2).astype(np.float32))
+    frame = cv2.warpPerspective(padded, homography, (640, 480), flags=cv2.INTER_LINEAR, borderValue=120)
+    (d,) = MarkerDetector(D435_640X480, marker_size_m=size_m, unit_length_m=1.0).detect(frame)
+    assert d.id == 23
+    assert d.z_m == pytest.approx(distance_m, rel=0.01)
+    assert d.x_m == pytest.approx(tvec[0], abs=0.01)
