@@ -89,19 +89,21 @@ def run_loop(clock, *, cycles: int | None, policy_name: str, log_dir: str, secon
 
 
 def report(title: str, result, latency, stages, moving, wall, footer) -> None:
+    def p(values, q):
+        return np.percentile(values, q)
+
     print(f"\n{title}")
     print(f"  cycles {result.cycles}, moving {moving}, runs {result.runs}, stops {result.stop_reasons}")
     print(
-        f"  frame-to-command latency: p50 {np.percentile(latency, 50):.2f} ms, "
-        f"p99 {np.percentile(latency, 99):.2f} ms, max {latency.max():.2f} ms"
+        f"  frame-to-command latency: p50 {p(latency, 50):.2f} ms, p99 {p(latency, 99):.2f} ms, "
+        f"max {latency.max():.2f} ms"
     )
+    cpu = stages["cpu"]
+    print(f"  its process CPU time: p50 {p(cpu, 50):.2f} ms, p99 {p(cpu, 99):.2f} ms (no waiting for a core)")
+    parts = [k for k in stages if k not in ("total", "cpu")]
     print(
         "  stages p50 / p99 ms: "
-        + ", ".join(
-            f"{k} {np.percentile(v, 50):.2f}/{np.percentile(v, 99):.2f}"
-            for k, v in stages.items()
-            if k != "total"
-        )
+        + ", ".join(f"{k} {p(stages[k], 50):.2f}/{p(stages[k], 99):.2f}" for k in parts)
     )
     print(f"  deadline misses: {result.deadline_misses} (goal 0); wall time {wall:.1f} s")
 

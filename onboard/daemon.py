@@ -11,7 +11,8 @@ One cycle, every period (200 ms at 5 Hz) on an absolute schedule:
 6. the base command: ``driver.set_velocity(v, w)`` when armed and safe, else ``driver.stop()``;
 7. a field-log line (onboard/fieldlog.py) while a run is on, and sd_notify status and watchdog pings.
 
-Every stage is timed with ``time.perf_counter`` (real compute time, also under a virtual clock); the
+Every stage is timed with ``time.perf_counter`` (real compute time, also under a virtual clock), and
+the whole frame-to-command path also in process CPU time (what it costs without waiting for a core); the
 schedule runs on the injected clock (``now()``, ``sleep_until(t)``), so the software-in-the-loop and
 the tests run this very loop on virtual time. A cycle more than a period late skips the missed slots
 and counts them as deadline misses instead of bursting to catch up.
@@ -258,7 +259,7 @@ class Daemon:
     # --- one cycle --------------------------------------------------------------------------------
     def cycle(self, scheduled_t: float) -> dict[str, Any]:
         """Run one control cycle scheduled at ``scheduled_t`` (clock s); returns its log record."""
-        t0 = time.perf_counter()
+        t0, cpu0 = time.perf_counter(), time.process_time()
         frame = self.camera.latest()
         now = self.clock.now()
         frame_age = None if frame is None else now - frame.t
@@ -300,7 +301,7 @@ class Daemon:
         else:
             v = w = 0.0
             self.driver.stop()
-        t5 = time.perf_counter()
+        t5, cpu5 = time.perf_counter(), time.process_time()
 
         self.result.cycles += 1
         if verdict.armed_now:
@@ -313,6 +314,7 @@ class Daemon:
             "policy": (t4 - t3) * 1e3,
             "command": (t5 - t4) * 1e3,
             "total": (t5 - t0) * 1e3,
+            "cpu": (cpu5 - cpu0) * 1e3,  # process CPU time over "total": without the waits for a core
         }
         record = {
             "n": self.result.cycles,
@@ -329,7 +331,7 @@ class Daemon:
             "v": v,
             "w": w,
             "command": self.driver.last_command,
-            "kobuki": self._feedback_summary(feedback, now),
+            "kobuki": self._feedback_summary(feedback),
             "odom": self._odometry(),
             "timing_ms": timing_ms,
             "safety": {
@@ -368,7 +370,7 @@ class Daemon:
             return 0.0, f"non-finite angular velocity {w}"
         return w, None
 
-    def _feedback_summary(self, feedback, now: float) -> dict[str, Any] | None:
+    def _feedback_summary(self, feedback) -> dict[str, Any] | None:
         if feedback is None:
             return None
         record, t_received = feedback
@@ -380,7 +382,7 @@ class Daemon:
             "battery_v": record.battery_v,
             "charger": record.charger,
             "overcurrent": record.overcurrent,
-            "age_s": now - t_received,
+            "age_s": self.driver.clock() - t_received,  # on the driver's own clock
             "alive": bool(self.driver.alive),
         }
 

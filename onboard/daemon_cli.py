@@ -17,22 +17,21 @@ from onboard.config import load_config
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--config", metavar="FILE", help="TOML configuration (systemd/racer.toml.example)")
-    parser.add_argument("--policy", metavar="P", help="ONNX policy file or 'pursuit' [policy.path]")
-    parser.add_argument("--camera", metavar="URI", help="v4l2:/dev/videoN, v4l2:auto, realsense, replay:PATH")
-    parser.add_argument("--port", metavar="P", help="Kobuki serial port [kobuki.port, /dev/kobuki]")
-    parser.add_argument("--calibration", metavar="FILE", help="camera intrinsics file [camera.calibration]")
-    parser.add_argument("--log-dir", metavar="DIR", help="field-log directory [log.dir, $LOGS_DIRECTORY]")
-    parser.add_argument("--track", metavar="LABEL", help="track label for the report, e.g. left [run.track]")
-    parser.add_argument("--start", choices=("L", "C", "R"), help="start position [run.start]")
-    parser.add_argument("--pairs", type=int, metavar="N", help="marker pairs of the track [run.pairs]")
-    parser.add_argument("--track-spec", metavar="SPEC", help="simulator spec of the track [run]")
-    parser.add_argument("--speed-scale", type=float, metavar="S", help="deployment / training speed [drive]")
-    parser.add_argument(
-        "--autostart", action="store_true", default=None, help="arm the first run at once (no B0 press)"
-    )
-    parser.add_argument("--once", action="store_true", default=None, help="exit when the first run ends")
-    parser.add_argument("--max-cycles", type=int, metavar="N", help="exit after N control cycles")
+    add = parser.add_argument
+    add("--config", metavar="FILE", help="TOML configuration (systemd/racer.toml.example)")
+    add("--policy", metavar="P", help="ONNX policy file or 'pursuit' [policy.path]")
+    add("--camera", metavar="URI", help="v4l2:/dev/videoN, v4l2:auto, realsense, replay:PATH [camera.uri]")
+    add("--port", metavar="P", help="Kobuki serial port [kobuki.port, /dev/kobuki]")
+    add("--calibration", metavar="FILE", help="camera intrinsics file [camera.calibration]")
+    add("--log-dir", metavar="DIR", help="field-log directory [log.dir, $LOGS_DIRECTORY]")
+    add("--track", metavar="LABEL", help="track label for the report, e.g. left [run.track]")
+    add("--start", choices=("L", "C", "R"), help="start position [run.start]")
+    add("--pairs", type=int, metavar="N", help="marker pairs of the track [run.pairs]")
+    add("--track-spec", metavar="SPEC", help="the track's sim spec [run.track_spec]")
+    add("--speed-scale", type=float, metavar="S", help="deployment/training speed [drive.speed_scale]")
+    add("--autostart", action="store_true", default=None, help="arm the first run at once [run.autostart]")
+    add("--once", action="store_true", default=None, help="exit when the first run ends [run.once]")
+    add("--max-cycles", type=int, metavar="N", help="exit after N control cycles [run.max_cycles]")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -59,7 +58,6 @@ def run(args: argparse.Namespace) -> int:
     )
 
     from kobuki.driver import KobukiDriver
-
     from onboard.camera import load_calibration, open_camera
     from onboard.daemon import Daemon, DeploymentSpeeds
     from onboard.detect import MarkerDetector
