@@ -45,19 +45,22 @@ def frames_with(markers: int, count: int, rng):
     return found
 
 
-def best_times(calls: list, repeats: int) -> np.ndarray:
-    """Best wall time (s) of each call over ``repeats`` rounds through all of them.
+def best_times(calls: list, repeats: int) -> tuple[np.ndarray, np.ndarray]:
+    """Best wall time and best CPU time of this thread (s) of each call over ``repeats`` rounds.
 
     Rounds spread each call's repeats over the whole run, so a burst of load from other processes on
-    a shared machine spoils one round, not the figure.
+    a shared machine spoils one round, not the figure. The thread's CPU time is what the work costs
+    when nothing else competes for the core (with one OpenCV thread it is all the work).
     """
-    best = np.full(len(calls), np.inf)
+    wall = np.full(len(calls), np.inf)
+    cpu = np.full(len(calls), np.inf)
     for _ in range(repeats):
         for k, call in enumerate(calls):
-            start = time.perf_counter()
+            start, start_cpu = time.perf_counter(), time.thread_time()
             call()
-            best[k] = min(best[k], time.perf_counter() - start)
-    return best
+            wall[k] = min(wall[k], time.perf_counter() - start)
+            cpu[k] = min(cpu[k], time.thread_time() - start_cpu)
+    return wall, cpu
 
 
 def main() -> None:
@@ -82,17 +85,24 @@ def main() -> None:
         calls["refine"].append(lambda g=grey, c=raw_array: refine_corners_on_edges(g, c, 6))
         calls["pose"].append(lambda c=raw: [detector.solve_pose(x) for x in c])
         calls["render"].append(lambda r=renderer, p=scene_pose: r.render(p))
-    total, corners_only, refine, pose, render = (best_times(c, args.repeats) for c in calls.values())
-    ms = lambda v: f"median {1000 * np.median(v):6.2f} ms  p90 {1000 * np.percentile(v, 90):6.2f} ms"  # noqa: E731
     print(
         f"{len(scenes)} frames of 640x480 with 10 detected markers, OpenCV {cv2.__version__}, "
         f"{cv2.getNumThreads()} OpenCV threads, best of {args.repeats} rounds per frame"
     )
-    print(f"  detect (total)              {ms(total)}")
-    print(f"    ArUco detection + SUBPIX  {ms(corners_only)}")
-    print(f"    edge-line refinement      {ms(refine)}")
-    print(f"    solvePnP (10 markers)     {ms(pose)}")
-    print(f"  render (synthetic camera)   {ms(render)}")
+    print(f"{'':30}{'wall median':>12}{'p90':>8}{'CPU median':>12}{'p90':>8}  (ms)")
+    labels = {
+        "total": "detect (total)",
+        "corners": "  ArUco detection + SUBPIX",
+        "refine": "  edge-line refinement",
+        "pose": "  solvePnP (10 markers)",
+        "render": "render (synthetic camera)",
+    }
+    for name, label in labels.items():
+        wall, cpu = (1000 * t for t in best_times(calls[name], args.repeats))
+        print(
+            f"{label:30}{np.median(wall):12.2f}{np.percentile(wall, 90):8.2f}"
+            f"{np.median(cpu):12.2f}{np.percentile(cpu, 90):8.2f}"
+        )
 
 
 if __name__ == "__main__":
