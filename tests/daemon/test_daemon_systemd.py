@@ -24,6 +24,7 @@ def directives(text: str) -> dict[str, list[str]]:
 def test_unit_has_the_required_directives():
     unit = directives((SYSTEMD / "racer.service").read_text())
     assert unit["Type"] == ["notify"] and unit["Restart"] == ["on-failure"]
+    assert unit["RestartPreventExitStatus"] == ["2"]  # a bad configuration is not retried
     assert float(unit["WatchdogSec"][0]) > 0
     assert any("racer kobuki stop --port /dev/kobuki" in v for v in unit["ExecStopPost"])
     assert unit["LogsDirectory"] == ["racer"] and unit["StateDirectory"] == ["racer"]
