@@ -4,6 +4,8 @@ import math
 from dataclasses import replace
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from onboard import contract as C
 from onboard import safety as S
@@ -119,3 +121,42 @@ def test_requested_stop_is_a_run_end_only_when_armed():
     verdict = S.request_stop(armed(), "shutdown")
     assert verdict.stopped_now == "shutdown" and verdict.state.mode == S.STOPPED
     assert S.request_stop(S.initial_state(), "shutdown").stopped_now is None
+
+
+inputs_strategy = st.builds(
+    S.SafetyInputs,
+    has_pair=st.booleans(),
+    finish_seen=st.sampled_from([False] * 5 + [True]),
+    nearest_distance_units=st.sampled_from([math.inf, 3.0, 0.6, 0.5, 0.2]),
+    frame_age_s=st.sampled_from([0.01, 0.03, 0.39, 0.41, None]),
+    camera_lost=st.sampled_from([False] * 7 + [True]),
+    link_alive=st.sampled_from([True] * 7 + [False]),
+    bumper=st.sampled_from([0] * 7 + [1]),
+    cliff=st.sampled_from([0] * 7 + [4]),
+    wheel_drop=st.sampled_from([0] * 7 + [2]),
+    buttons=st.sampled_from([0, 0, 0, S.BUTTON_ARM, S.BUTTON_DISARM]),
+    policy_error=st.sampled_from([None] * 7 + ["boom"]),
+)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.booleans(), st.lists(inputs_strategy, min_size=1, max_size=40))
+def test_never_moves_into_a_hazard_and_never_after_a_stop_without_a_new_b0_press(autostart, sequence):
+    state = S.initial_state(autostart)
+    may_move = autostart  # an arming event has happened since the last stop
+    previous_buttons = 0
+    for inputs in sequence:
+        verdict = S.evaluate(state, inputs)
+        pressed = inputs.buttons & ~previous_buttons
+        previous_buttons = inputs.buttons
+        if pressed & S.BUTTON_DISARM:
+            may_move = False
+        elif pressed & S.BUTTON_ARM:
+            may_move = True
+        if verdict.move:
+            assert may_move
+            assert S.hazard(inputs, verdict.state.cycles_without_pair, S.SafetyLimits()) is None
+        if verdict.stopped_now:
+            assert verdict.state.reason == verdict.stopped_now and not verdict.move
+            may_move = False
+        state = verdict.state
