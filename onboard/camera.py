@@ -349,6 +349,9 @@ class CaptureThread(FrameSource):
     def close(self) -> None:
         self._stop.set()
         self._thread.join(timeout=5.0)
+        if self._thread.is_alive():  # stuck in a driver read: releasing under it could crash
+            log.warning("%s: capture thread did not stop; leaving the device to the process exit", self.name)
+            return
         if self._device is not None:
             self._device.release()
             self._device = None

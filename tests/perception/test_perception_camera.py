@@ -18,6 +18,7 @@ from onboard.camera import (
     load_calibration,
     open_camera,
     save_calibration,
+    v4l2_pixel_formats,
 )
 from onboard.errors import ConfigError, RacerError
 
@@ -238,3 +239,9 @@ def test_capture_thread_start_up_failure_raises():
 
     with pytest.raises(RacerError, match="video9"):
         CaptureThread(absent)
+
+
+def test_a_device_that_is_not_a_camera():
+    assert v4l2_pixel_formats("/dev/null") == []
+    with pytest.raises(RacerError, match="/dev/null"):
+        open_camera("v4l2:/dev/null")
