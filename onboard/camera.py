@@ -18,6 +18,7 @@ RacerError / ConfigError with one clear message.
 
 from __future__ import annotations
 
+import contextlib
 import fcntl
 import json
 import logging
@@ -176,6 +177,17 @@ class FrameSource:
         self.close()
 
 
+@contextlib.contextmanager
+def _quiet_opencv():
+    """Silence OpenCV's own warnings while opening a device or file: failures get one clear message."""
+    level = cv2.utils.logging.getLogLevel()
+    cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_ERROR)
+    try:
+        yield
+    finally:
+        cv2.utils.logging.setLogLevel(level)
+
+
 # --- replay -----------------------------------------------------------------------------------------
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".pgm", ".ppm")
 
@@ -208,7 +220,8 @@ class ReplaySource(FrameSource):
             if not self._files:
                 raise RacerError(f"replay directory {self.path} holds no {'/'.join(IMAGE_SUFFIXES)} images")
         elif self.path.is_file():
-            self._video = cv2.VideoCapture(str(self.path))
+            with _quiet_opencv():
+                self._video = cv2.VideoCapture(str(self.path))
             if not self._video.isOpened():
                 raise RacerError(f"cannot open {self.path} as a video file")
         else:
@@ -441,7 +454,8 @@ def open_v4l2(
         raise RacerError(f"no camera device {device} (is the camera plugged in? see `ls /dev/video*`)")
     if not os.access(device, os.R_OK | os.W_OK):
         raise RacerError(f"no permission to open {device}: add the user to the 'video' group")
-    cap = cv2.VideoCapture(device, cv2.CAP_V4L2)
+    with _quiet_opencv():
+        cap = cv2.VideoCapture(device, cv2.CAP_V4L2)
     if not cap.isOpened():
         raise RacerError(f"cannot open {device} as a V4L2 camera")
     cap.set(cv2.CAP_PROP_FOURCC, cv2.VideoWriter.fourcc(*fourcc))

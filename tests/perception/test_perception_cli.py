@@ -83,11 +83,12 @@ def one_line_error(result, command):
     return lines[0]
 
 
-def test_detect_missing_device_is_one_line(calibration):
+@pytest.mark.parametrize("device", ["/dev/video93", "/dev/null"])
+def test_detect_missing_or_wrong_device_is_one_line(calibration, device):
     line = one_line_error(
-        racer("detect", "--camera", "v4l2:/dev/video93", "--calibration", calibration), "detect"
+        racer("detect", "--camera", f"v4l2:{device}", "--calibration", calibration), "detect"
     )
-    assert "/dev/video93" in line
+    assert device in line
 
 
 def test_detect_bad_calibration_is_one_line_exit_2(tmp_path):
