@@ -36,6 +36,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", default="runs/sil", metavar="DIR",
                         help="field logs and results (default runs/sil)")
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
+    parser.add_argument("--compare-sim", action="store_true",
+                        help="also run the same tracks, starts and runs in the simulator (racer evaluate's "
+                             "batch, same camera and track noise) and print both side by side")
 
 
 def parse_starts(values: list[str]) -> list[str]:
@@ -82,7 +85,52 @@ def run(args: argparse.Namespace) -> int:
         print(report.text_table(*report.table_rows(groups)))
         print()
         print(report.text_table(*report.detail_rows(groups)))
+    if args.compare_sim:
+        rows = compare_with_simulator(args, starts, groups if runs else [])
+        (out / "sim-comparison.json").write_text(json.dumps(rows, indent=2) + "\n")
+        print()
+        print(report.text_table(*comparison_table(rows)))
     return 0
+
+
+def compare_with_simulator(args: argparse.Namespace, starts: list[str], sil_groups: list[dict]) -> list[dict]:
+    """The same episodes in the simulator (offline/evaluate.py's batch): one row per track (and the
+    total) with SIL's and the simulator's Finish % and AVG Distance %."""
+    from offline.evaluate import Condition, Episode, run_batch, summarise
+    from onboard.policy import load_policy
+
+    episodes = [Episode(spec, start, {"track": spec}) for spec in args.track for start in starts
+                for _ in range(args.runs)]
+    sim = run_batch(load_policy(args.policy), episodes, noise=args.noise, condition=Condition(args.camera),
+                    seed=args.seed, max_steps=args.max_cycles or 2000)
+    by_track = {g["track"]: g for g in sil_groups if g["start"] == "all"}
+    rows = []
+    for track in [*args.track, "all"]:
+        mine = summarise([r for r in sim if track == "all" or r["track"] == track])
+        ours = by_track.get(track, {})
+        rows.append({
+            "track": track, "runs": mine["episodes"],
+            "sil_finish_pct": ours.get("finish_pct"), "sim_finish_pct": round(mine["finish_pct"], 2),
+            "sil_avg_distance_pct": ours.get("avg_distance_pct"),
+            "sim_avg_distance_pct": round(mine["avg_distance_pct"], 2),
+        })
+    return rows
+
+
+def comparison_table(rows: list[dict]) -> tuple[list[str], list[list[str]]]:
+    header = ["Track", "Runs", "SIL Finish %", "Sim Finish %", "Gap (points)", "SIL AVG Distance %",
+              "Sim AVG Distance %"]
+
+    def pct(value):
+        return "-" if value is None else f"{value:.2f}"
+
+    body = []
+    for r in rows:
+        gap = None if r["sil_finish_pct"] is None else r["sil_finish_pct"] - r["sim_finish_pct"]
+        body.append([r["track"], str(r["runs"]), pct(r["sil_finish_pct"]), pct(r["sim_finish_pct"]),
+                     "-" if gap is None else f"{gap:+.2f}", pct(r["sil_avg_distance_pct"]),
+                     pct(r["sim_avg_distance_pct"])])
+    return header, body
 
 
 def _safe(spec: str) -> str:

@@ -14,7 +14,7 @@ from onboard.fieldlog import find_logs, read_log
 def test_racer_sil_runs_every_track_start_and_run_and_prints_the_table(tmp_path, capsys):
     out = tmp_path / "sil"
     code = main(["sil", "pursuit", "--track", "0x8", "--start", "LR", "--runs", "2", "--noise", "--quiet",
-                 "--out", str(out)])
+                 "--compare-sim", "--out", str(out)])
     assert code == 0
     logs = [read_log(p) for p in find_logs([out])]
     assert sorted((log.track["label"], log.track["start"]) for log in logs) == [("0x8", "L")] * 2 + [
@@ -28,6 +28,11 @@ def test_racer_sil_runs_every_track_start_and_run_and_prints_the_table(tmp_path,
     assert (out / "path-0x8.png").stat().st_size > 10_000
     text = capsys.readouterr().out
     assert "0x8 Finish %" in text and "pursuit" in text and "100.00" in text
+    # The same four episodes in the simulator, side by side.
+    comparison = json.loads((out / "sim-comparison.json").read_text())
+    assert [(r["track"], r["runs"], r["sil_finish_pct"]) for r in comparison] == [("0x8", 4, 100.0),
+                                                                                 ("all", 4, 100.0)]
+    assert comparison[0]["sim_finish_pct"] == 100.0 and "Sim Finish %" in text
 
 
 def test_racer_sil_refuses_a_bad_start_before_anything_runs(tmp_path, capsys):
