@@ -67,5 +67,5 @@ def run(args: argparse.Namespace) -> int:
     print(f"field log:  {result.log_path}")
     print(f"path plot:  {plot}")
     print(f"summary:    {out / 'summary.json'}")
-    print(f"racer report {out} reads the log again.")
+    print(f"racer report {result.log_path} reads the log again.")
     return 0
