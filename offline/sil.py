@@ -134,8 +134,12 @@ class World:
     """
 
     def __init__(self, track, emulator, clock: VirtualClock, *, start: str = "C",
-                 unit_length_m: float = C.UNIT_LENGTH_M, camera_range_units: float = 8.0):
-        from offline.sim import WORLD_AHEAD, WORLD_BEHIND
+                 unit_length_m: float = C.UNIT_LENGTH_M, camera_range_units: float | None = None):
+        from offline.sim import WORLD_AHEAD, WORLD_BEHIND, CameraModel
+        from offline.track import CENTERLINE_STEP
+
+        if camera_range_units is None:  # the simulated camera's depth range (the paper's Gazebo clip)
+            camera_range_units = CameraModel().max_range
 
         self.track = track
         self.emulator = emulator
@@ -149,7 +153,8 @@ class World:
         self.handover_timeouts = 0  # hand-overs that waited in vain (faults on the line)
         # Arc length of every marker along the centre line (finish: the track's end), for the window.
         self._marker_s = np.append(np.repeat(track.pair_s, 2), track.length)
-        self._behind, self._ahead = WORLD_BEHIND, camera_range_units + WORLD_AHEAD
+        # The simulator's reach, measured from the robot's centre-line vertex (hence one vertex step).
+        self._behind, self._ahead = WORLD_BEHIND, CENTERLINE_STEP + camera_range_units + WORLD_AHEAD
         self._line_a = track.centerline[:-1]
         self._line_ab = np.diff(track.centerline, axis=0)
         self._line_len2 = np.maximum(np.einsum("ij,ij->i", self._line_ab, self._line_ab), 1e-18)
