@@ -31,6 +31,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=0, help="seed of the first noisy run (default 0)")
     parser.add_argument("--realtime", action="store_true", help="pace virtual time to the wall clock")
     parser.add_argument("--camera", default="d435", help="sim camera intrinsics (default d435, 640x480)")
+    parser.add_argument("--speed-scale", type=float, default=1.0, metavar="S",
+                        help="deployment / training speed, as the daemon's drive.speed_scale (default 1)")
     parser.add_argument("--max-cycles", type=int, default=None, metavar="N",
                         help="end a run after N control cycles (default 2000, the simulator's truncation)")
     parser.add_argument("--out", default="runs/sil", metavar="DIR",
@@ -68,7 +70,8 @@ def run(args: argparse.Namespace) -> int:
                 result = sil.run_once(
                     args.policy, spec, start, log_dir=out, noise=args.noise,
                     seed=args.seed + index if args.noise else None, realtime=args.realtime,
-                    camera=args.camera, max_cycles=args.max_cycles, progress=not args.quiet,
+                    camera=args.camera, max_cycles=args.max_cycles, speed_scale=args.speed_scale,
+                    progress=not args.quiet,
                 )
                 track_results.append(result)
                 print(sil.describe(result), flush=True)
