@@ -104,7 +104,7 @@ class VirtualClock:
 
 # --- the world --------------------------------------------------------------------------------------
 BUMPER_CENTRE = 0x02  # Kobuki basic sensor data bumper bits: 0x01 right, 0x02 centre, 0x04 left
-_FOLLOW_WINDOW = np.arange(-2, 6)  # centre-line pieces searched around the robot's last one per tick
+_FOLLOW_WINDOW = np.arange(-2, 6)  # centre-line pieces searched around the robot's last one
 
 
 @dataclass(frozen=True)
@@ -162,7 +162,7 @@ class World:
         self.s = 0.0  # the robot's arc length along the centre line, units
         x, y, yaw = track.start_pose(start)
         emulator.set_pose(x * unit_length_m, y * unit_length_m, yaw)
-        self.camera_tick = math.floor(clock.now() * CAMERA_FPS + 1e-6)  # newest tick, 1 / CAMERA_FPS s
+        self.camera_tick = math.floor((clock.now() + SAME_INSTANT_S) * CAMERA_FPS)  # newest tick
         self.tick_pose = self.pose_units()  # the true pose at that tick
         self.path: list[tuple[float, float, float, float]] = []  # (t, x, y, yaw) per advance, units
         self._observe()
@@ -202,6 +202,8 @@ class World:
                 stop = self._events[0][0]
             if tick > self.camera_tick and self.clock.now() < tick_t < stop - SAME_INSTANT_S:
                 stop = tick_t
+            if self.clock.realtime:  # paced: feedback streams packet by packet, as from the base
+                stop = min(stop, self.clock.now() + EMULATOR_FEEDBACK_PERIOD_S)
             # The clock first: feedback emitted in this step is received at its end, so the newest
             # packet's receive time (the driver's link check) is the same in every run.
             dt = max(0.0, stop - self.clock.now())
@@ -267,8 +269,9 @@ class World:
         """Wait until the driver has parsed the newest feedback packet the emulator wrote (bounded)."""
         if self.driver is None or not self.emulator.connected:
             return
-        last_packet_s = math.floor(self.emulator.time_s / EMULATOR_FEEDBACK_PERIOD_S + 1e-6)
-        expected_ms = round(last_packet_s * EMULATOR_FEEDBACK_PERIOD_S * 1000) & 0xFFFF
+        # The emulator stamps each packet with its emulated time in ms (16 bits, wrapping).
+        packets = math.floor((self.emulator.time_s + SAME_INSTANT_S) / EMULATOR_FEEDBACK_PERIOD_S)
+        expected_ms = round(packets * EMULATOR_FEEDBACK_PERIOD_S * 1000) & 0xFFFF
         deadline = time.monotonic() + HANDOVER_TIMEOUT_S
         while True:
             newest = self.driver.latest("basic_sensor_data")
