@@ -24,6 +24,7 @@ import math
 import os
 import re
 import time
+import uuid
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -60,27 +61,32 @@ class FieldLogWriter:
 
     @classmethod
     def create(cls, log_dir: str | Path, header: dict[str, Any], *, label: str = "run", fsync: bool = False):
-        """A new file ``run-<UTC time>-<label>.jsonl`` in ``log_dir`` (made if missing), header written."""
+        """A new file ``run-<UTC time>-<label>.jsonl`` in ``log_dir`` (made if missing), header written.
+
+        The header goes into a hidden temporary file that is then linked under the final name, so a
+        reader (``racer report``, a test polling the directory) never finds a log without its header.
+        """
         log_dir = Path(log_dir)
-        try:
-            log_dir.mkdir(parents=True, exist_ok=True)
-        except OSError as exc:
-            raise RacerError(f"cannot create the log directory {log_dir}: {exc.strerror}") from None
         stamp = time.strftime("%Y%m%dT%H%M%SZ", time.gmtime())
         safe = re.sub(r"[^A-Za-z0-9_.-]+", "_", label)
-        for n in range(1000):
-            # a second run within the same second: run-STAMP.1-..., which sorts after run-STAMP-...
-            path = log_dir / f"run-{stamp}{'' if n == 0 else f'.{n}'}-{safe}.jsonl"
-            try:
-                writer = cls(path, fsync=fsync)
-                break
-            except FileExistsError:
-                continue
-            except OSError as exc:
-                raise RacerError(f"cannot write a field log in {log_dir}: {exc.strerror}") from None
-        else:
-            raise RacerError(f"too many field logs named {path.name} in {log_dir}")
-        writer._write({"type": "header", "format": FORMAT, "version": FORMAT_VERSION, **header}, sync=True)
+        try:
+            log_dir.mkdir(parents=True, exist_ok=True)
+            writer = cls(log_dir / f".run-{os.getpid()}-{uuid.uuid4().hex}.tmp", fsync=fsync)
+            writer._write(
+                {"type": "header", "format": FORMAT, "version": FORMAT_VERSION, **header}, sync=True
+            )
+            temporary = writer.path
+            for n in range(1000):
+                # a second run within the same second: run-STAMP.1-..., which sorts after run-STAMP-...
+                writer.path = log_dir / f"run-{stamp}{'' if n == 0 else f'.{n}'}-{safe}.jsonl"
+                if _link(temporary, writer.path):
+                    break
+            else:
+                temporary.unlink()
+                raise RacerError(f"too many field logs named {writer.path.name} in {log_dir}")
+            temporary.unlink(missing_ok=True)  # gone already after a rename
+        except OSError as exc:
+            raise RacerError(f"cannot write a field log in {log_dir}: {exc.strerror or exc}") from None
         return writer
 
     def _write(self, record: dict[str, Any], *, sync: bool) -> None:
@@ -98,6 +104,20 @@ class FieldLogWriter:
             return
         self._write({"type": "footer", **footer}, sync=True)
         self._file.close()
+
+
+def _link(source: Path, target: Path) -> bool:
+    """Give ``source`` the name ``target`` unless that exists; False when it does."""
+    try:
+        os.link(source, target)
+        return True
+    except FileExistsError:
+        return False
+    except OSError:  # a file system without hard links (e.g. FAT on a USB stick): not atomic, but close
+        if target.exists():
+            return False
+        os.rename(source, target)
+        return True
 
 
 @dataclass

@@ -71,3 +71,5 @@ def test_two_runs_in_the_same_second_get_two_files(tmp_path):
     a = FieldLogWriter.create(tmp_path, {}, label="x")
     b = FieldLogWriter.create(tmp_path, {}, label="x")
     assert a.path != b.path and len(find_logs([tmp_path])) == 2
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted([a.path.name, b.path.name])  # no temporaries
+    assert all(read_log(p).header["format"] == "racer-fieldlog" for p in (a.path, b.path))
