@@ -219,3 +219,11 @@ def test_sd_notify_ready_status_watchdog_stopping(tmp_path, scenes, detector, em
     pings = [i for i, m in enumerate(messages) if m == "WATCHDOG=1"]
     assert len(pings) == 4  # every 0.5 s over cycles 0..9 (t = 0, 0.6, 1.2, 1.8), none once unhealthy
     assert any("armed" in m for m in messages if m.startswith("STATUS="))
+
+
+def test_once_ends_the_daemon_with_its_first_run(tmp_path, scenes, detector, emulator, driver):
+    script = lambda k: "pair" if k < 3 else "finish"  # noqa: E731
+    rig = Rig(tmp_path, scenes, detector, emulator, driver, script, **{"run.once": True})
+    result = rig.run(max_cycles=30)
+    assert result.stop_reasons == ["finish"] and result.cycles == 4 and result.runs == 1
+    assert len(result.log_paths) == 1 and result.log_paths[0].exists()
