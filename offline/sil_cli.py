@@ -89,50 +89,55 @@ def run(args: argparse.Namespace) -> int:
         print()
         print(report.text_table(*report.detail_rows(groups)))
     if args.compare_sim:
-        rows = compare_with_simulator(args, starts, groups if runs else [])
+        rows = compare_with_simulator(args, starts, results)
         (out / "sim-comparison.json").write_text(json.dumps(rows, indent=2) + "\n")
         print()
         print(report.text_table(*comparison_table(rows)))
     return 0
 
 
-def compare_with_simulator(args: argparse.Namespace, starts: list[str], sil_groups: list[dict]) -> list[dict]:
+def compare_with_simulator(args: argparse.Namespace, starts: list[str], results: list) -> list[dict]:
     """The same episodes in the simulator (offline/evaluate.py's batch): one row per track (and the
-    total) with SIL's and the simulator's Finish % and AVG Distance %."""
+    total) with SIL's and the simulator's Finish % and AVG Distance %. SIL's distance is given twice:
+    from the field log (racer report: the highest marker pair the daemon steered by) and from the
+    true pose (pair midpoints passed, the simulator's own measure)."""
+    from offline import report
     from offline.evaluate import Condition, Episode, run_batch, summarise
+    from onboard.fieldlog import read_log
     from onboard.policy import load_policy
 
     episodes = [Episode(spec, start, {"track": spec}) for spec in args.track for start in starts
                 for _ in range(args.runs)]
     sim = run_batch(load_policy(args.policy), episodes, noise=args.noise, condition=Condition(args.camera),
                     seed=args.seed, max_steps=args.max_cycles or 2000)
-    by_track = {g["track"]: g for g in sil_groups if g["start"] == "all"}
     rows = []
     for track in [*args.track, "all"]:
-        mine = summarise([r for r in sim if track == "all" or r["track"] == track])
-        ours = by_track.get(track, {})
+        theirs = summarise([r for r in sim if track == "all" or r["track"] == track])
+        ours = [r for r in results if track == "all" or r.spec == track]
+        logged = [report.summarise(read_log(r.log_path)) for r in ours if r.log_path]
+        logged_progress = [r.progress for r in logged if r.progress is not None]
         rows.append({
-            "track": track, "runs": mine["episodes"],
-            "sil_finish_pct": ours.get("finish_pct"), "sim_finish_pct": round(mine["finish_pct"], 2),
-            "sil_avg_distance_pct": ours.get("avg_distance_pct"),
-            "sim_avg_distance_pct": round(mine["avg_distance_pct"], 2),
+            "track": track, "runs": theirs["episodes"],
+            "sil_finish_pct": round(100.0 * sum(r.finished for r in ours) / len(ours), 2),
+            "sim_finish_pct": round(theirs["finish_pct"], 2),
+            "sil_avg_distance_pct_log": round(100.0 * sum(logged_progress) / len(logged_progress), 2)
+            if logged_progress else None,
+            "sil_avg_distance_pct_true": round(100.0 * sum(r.progress for r in ours) / len(ours), 2),
+            "sim_avg_distance_pct": round(theirs["avg_distance_pct"], 2),
         })
     return rows
 
 
 def comparison_table(rows: list[dict]) -> tuple[list[str], list[list[str]]]:
-    header = ["Track", "Runs", "SIL Finish %", "Sim Finish %", "Gap (points)", "SIL AVG Distance %",
-              "Sim AVG Distance %"]
+    header = ["Track", "Runs", "SIL Finish %", "Sim Finish %", "Gap (points)", "SIL AVG Distance % (log)",
+              "SIL AVG Distance % (true pose)", "Sim AVG Distance %"]
 
     def pct(value):
         return "-" if value is None else f"{value:.2f}"
 
-    body = []
-    for r in rows:
-        gap = None if r["sil_finish_pct"] is None else r["sil_finish_pct"] - r["sim_finish_pct"]
-        body.append([r["track"], str(r["runs"]), pct(r["sil_finish_pct"]), pct(r["sim_finish_pct"]),
-                     "-" if gap is None else f"{gap:+.2f}", pct(r["sil_avg_distance_pct"]),
-                     pct(r["sim_avg_distance_pct"])])
+    body = [[r["track"], str(r["runs"]), pct(r["sil_finish_pct"]), pct(r["sim_finish_pct"]),
+             f"{r['sil_finish_pct'] - r['sim_finish_pct']:+.2f}", pct(r["sil_avg_distance_pct_log"]),
+             pct(r["sil_avg_distance_pct_true"]), pct(r["sim_avg_distance_pct"])] for r in rows]
     return header, body
 
 
