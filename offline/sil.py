@@ -437,6 +437,7 @@ class SilSession:
         from kobuki.driver import KobukiDriver
         from kobuki.emulator import KobukiEmulator
         from onboard.daemon import Daemon
+        from onboard.daemon_cli import policy_marker_size_m
         from onboard.detect import MarkerDetector
         from onboard.policy import load_policy
 
@@ -456,7 +457,9 @@ class SilSession:
             # cycles (1/5 s) then line up the same way in every run, however long opening took.
             self.clock.sleep_until(math.floor(self.clock.now()) + 1.0)
             self.t_start = self.clock.now()
-            detector = MarkerDetector(self.intrinsics, unit_length_m=unit)
+            # As `racer onboard` builds it: the printed marker size follows the track unit.
+            detector = MarkerDetector(self.intrinsics, dictionary=self.config.camera.dictionary,
+                                      marker_size_m=policy_marker_size_m(unit), unit_length_m=unit)
             self.daemon = Daemon(self.config, camera=self.camera, detector=detector, policy=policy,
                                  driver=self.driver, clock=self.clock, log_dir=self.log_dir)
         except BaseException:
