@@ -25,6 +25,9 @@ from onboard.camera import Intrinsics
 from onboard.errors import ConfigError
 
 DEFAULT_MARKER_SIZE_M = C.MARKER_SIZE_UNITS * C.UNIT_LENGTH_M  # black square edge, 0.151 m
+# RMS corner reprojection error above which a pose is refused, px. True detections stay under about
+# 0.7 px on rendered frames; the misreads seen in benchmarks reprojected at 1.1-1.4 px.
+DEFAULT_MAX_REPROJ_PX = 1.0
 
 
 class FrameSizeError(ConfigError, ValueError):
@@ -153,8 +156,9 @@ class MarkerDetector:
         dictionary: str = "DICT_4X4_1000",
         marker_size_m: float = DEFAULT_MARKER_SIZE_M,
         unit_length_m: float = C.UNIT_LENGTH_M,
-        max_reproj_px: float = 2.0,
+        max_reproj_px: float = DEFAULT_MAX_REPROJ_PX,
         min_side_px: float = 10.0,
+        max_id: int | None = None,
         refine_edges: bool = True,
     ):
         if not (marker_size_m > 0 and math.isfinite(marker_size_m)):
@@ -167,6 +171,7 @@ class MarkerDetector:
         self.unit_length_m = float(unit_length_m)
         self.max_reproj_px = float(max_reproj_px)
         self.min_side_px = float(min_side_px)
+        self.max_id = max_id
         self.refine_edges = refine_edges
         params = cv2.aruco.DetectorParameters()
         params.cornerRefinementMethod = cv2.aruco.CORNER_REFINE_SUBPIX
@@ -198,8 +203,10 @@ class MarkerDetector:
         ids = ids.reshape(-1).astype(np.int64)
         # Below about 1.7 px per bit cell the bits are misread often enough to report wrong ids.
         sides = np.linalg.norm(corners - np.roll(corners, 1, axis=1), axis=2)
-        big_enough = sides.min(axis=1) >= self.min_side_px
-        corners, ids = corners[big_enough], ids[big_enough]
+        keep = sides.min(axis=1) >= self.min_side_px
+        if self.max_id is not None:  # ids beyond the track's are misreads
+            keep &= ids <= self.max_id
+        corners, ids = corners[keep], ids[keep]
         if not len(ids):
             return [], ids
         if self.refine_edges:

@@ -14,7 +14,7 @@ import time
 
 from onboard import contract as C
 from onboard.camera import FrameSource, ReplaySource, load_calibration, open_camera
-from onboard.detect import DEFAULT_MARKER_SIZE_M, MarkerDetector
+from onboard.detect import DEFAULT_MARKER_SIZE_M, DEFAULT_MAX_REPROJ_PX, MarkerDetector
 from onboard.errors import ConfigError, RacerError
 from onboard.state import build_state, detections_to_arrays
 
@@ -31,6 +31,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--unit-length-m", type=float, default=C.UNIT_LENGTH_M, help="one track unit, m")
     parser.add_argument("--dictionary", default="DICT_4X4_1000", help="ArUco dictionary (OpenCV name)")
+    parser.add_argument(
+        "--max-id", type=int, default=None, help="ignore ids above this (180 on a 90-pair track)"
+    )
+    parser.add_argument(
+        "--max-reproj-px",
+        type=float,
+        default=DEFAULT_MAX_REPROJ_PX,
+        help="drop poses that reproject worse than this, px",
+    )
     parser.add_argument("--json", action="store_true", help="one JSON object per frame on stdout")
     parser.add_argument(
         "--frames", type=int, default=None, help="stop after N frames (default: until the end)"
@@ -97,6 +106,8 @@ def run(args: argparse.Namespace) -> int:
             dictionary=args.dictionary,
             marker_size_m=args.marker_size_m,
             unit_length_m=args.unit_length_m,
+            max_reproj_px=args.max_reproj_px,
+            max_id=args.max_id,
         )
         for count, frame in enumerate(frames(source, args.lost_timeout_s), start=1):
             detections = detector.detect(frame.image)

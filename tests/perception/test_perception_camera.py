@@ -218,9 +218,8 @@ def test_capture_thread_keeps_the_newest_frame_and_reopens_a_lost_device(tmp_pat
 
     source = CaptureThread(open_device, stale_after_s=0.3, reopen_interval_s=0.05, max_failed_reads=2)
     try:
-        wait_for(lambda: source.reopen_count >= 1)  # played to the end, released, opened again
-        frame = source.latest()
-        assert frame is not None and frame.seq >= 30
+        # Played to the end (frames 0..29), released, opened again, and frames kept counting.
+        wait_for(lambda: source.reopen_count >= 1 and source.latest().seq >= 30)
         video.rename(tmp_path / "unplugged.avi")
         wait_for(lambda: source.lost)
         assert "absent" in (source.last_error or "") or "failed reads" in (source.last_error or "")

@@ -211,3 +211,12 @@ def test_pose_on_a_plain_perspective_warp(distance_m, yaw_deg):
     assert d.id == 23
     assert d.z_m == pytest.approx(distance_m, rel=0.01)
     assert d.x_m == pytest.approx(tvec[0], abs=0.01)
+
+
+def test_ids_beyond_max_id_are_dropped(render_markers):
+    scene = Markers(
+        np.array([5, 432]), np.array([[1.5, 0.3], [1.5, -0.3]]), np.array([math.pi] * 2), np.array([0.3, 0.3])
+    )
+    image, _ = render_markers(scene)
+    assert sorted(d.id for d in MarkerDetector(D435_640X480).detect(image)) == [5, 432]
+    assert [d.id for d in MarkerDetector(D435_640X480, max_id=180).detect(image)] == [5]
