@@ -61,6 +61,16 @@ def run(args: argparse.Namespace) -> int:
     if args.runs < 1:
         raise ConfigError("--runs must be at least 1")
     starts = parse_starts(args.start)
+    # Every mistake fails before anything runs: the policy file, each track spec.
+    from offline.track import TrackSpecError, parse_spec
+    from onboard.policy import load_policy
+
+    load_policy(args.policy)
+    for spec in args.track:
+        try:
+            parse_spec(spec)
+        except TrackSpecError as exc:
+            raise ConfigError(str(exc)) from None
     out = Path(args.out)
     results = []
     for spec in args.track:

@@ -35,10 +35,15 @@ def test_racer_sil_runs_every_track_start_and_run_and_prints_the_table(tmp_path,
     assert comparison[0]["sim_finish_pct"] == 100.0 and "Sim Finish %" in text
 
 
-def test_racer_sil_refuses_a_bad_start_before_anything_runs(tmp_path, capsys):
-    code = main(["sil", "pursuit", "--track", "0x8", "--start", "X", "--out", str(tmp_path / "x")])
-    assert code == 2
+def test_racer_sil_refuses_mistakes_before_anything_runs(tmp_path, capsys):
+    out = str(tmp_path / "x")
+    assert main(["sil", "pursuit", "--track", "0x8", "--start", "X", "--out", out]) == 2
     assert "racer sil: error: --start 'X'" in capsys.readouterr().err
+    bad_track = ["sil", "pursuit", "--track", "0x8", "--track", "sideways", "--start", "C", "--out", out]
+    assert main(bad_track) == 2
+    assert "racer sil: error: track spec 'sideways'" in capsys.readouterr().err
+    assert main(["sil", str(tmp_path / "none.onnx"), "--track", "0x8", "--start", "C", "--out", out]) == 2
+    assert "does not exist" in capsys.readouterr().err
     assert not (tmp_path / "x").exists()
 
 
