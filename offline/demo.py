@@ -44,9 +44,15 @@ def run(args: argparse.Namespace) -> int:
     from offline.sil_plot import plot_paths
     from onboard.fieldlog import read_log
 
+    from offline.track import TrackSpecError, parse_spec
+
     policy = args.policy or shipped_policy()
     if policy is None:
         raise ConfigError(f"no shipped policy {SHIPPED_POLICY} found: give one with --policy (or 'pursuit')")
+    try:
+        parse_spec(args.track)
+    except TrackSpecError as exc:
+        raise ConfigError(str(exc)) from None
     out = Path(args.out)
     print(f"racer demo: {policy} drives {args.track} from {args.start} in software in the loop")
     print("  (onboard daemon + ArUco detector on rendered frames + Kobuki driver on a pty to the emulator)")
