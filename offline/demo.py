@@ -42,9 +42,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from offline import report, sil
     from offline.sil_plot import plot_paths
-    from onboard.fieldlog import read_log
-
     from offline.track import TrackSpecError, parse_spec
+    from onboard.fieldlog import read_log
 
     policy = args.policy or shipped_policy()
     if policy is None:
