@@ -52,13 +52,14 @@ def random_track_specs(rng: np.random.Generator, count: int) -> list[str]:
 # random_track_specs, "mixed" = both. Each group changes a few things at a time; together they cover
 # the stress conditions of `racer evaluate` and more.
 RANDOMISED_GROUPS = (
-    (0.1875, "paper", "paper", 0.0, 0.0, 2.0),
-    (0.125, "paper", "paper", 0.1, 0.0, 2.0),
+    (0.125, "paper", "paper", 0.0, 0.0, 2.0),
+    (0.125, "paper", "paper", 0.1, 0.0, 1.75),
     (0.125, "paper", "paper", 0.0, 0.3, 2.0),
-    (0.125, "paper", "d435", 0.05, 0.2, 2.0),
-    (0.1875, "other", "paper", 0.0, 0.0, 2.0),
+    (0.125, "paper", "d435", 0.05, 0.2, 1.5),
+    (0.125, "other", "paper", 0.0, 0.0, 2.5),
     (0.125, "other", "d435", 0.03, 0.1, 1.75),
     (0.125, "mixed", "paper", 0.0, 0.1, 1.5),
+    (0.125, "mixed", "paper", 0.05, 0.0, 2.0),
 )
 
 
@@ -95,7 +96,8 @@ def make_training_sims(config, noise: bool, seed: int) -> list:
 
 
 # --- checkpoints --------------------------------------------------------------------------------------
-def save_training_state(out: Path, *, algo, preset, noise, seed, config, agent, episode_log, total_env_steps):
+def save_training_state(out: Path, *, algo, preset, noise, seed, config, agent, episode_log, total_env_steps,
+                        wall_time_s=0.0, cpu_time_s=0.0):
     """DIR/checkpoint.pt and DIR/replay.npz, each written to a temporary file first, then renamed."""
     from offline.export import software_version
 
@@ -112,6 +114,8 @@ def save_training_state(out: Path, *, algo, preset, noise, seed, config, agent, 
         "agent_state": agent.state_dict(),
         "episode_log": list(episode_log),
         "total_env_steps": int(total_env_steps),
+        "wall_time_s": round(float(wall_time_s), 1),  # training time over all resumes
+        "cpu_time_s": round(float(cpu_time_s), 1),  # CPU time of the training process (all threads)
         "software_version": software_version(),
     }
     torch.save(checkpoint, out / "checkpoint.pt.tmp")
@@ -179,6 +183,7 @@ def train(algo: str, *, preset: str = "fast", noise: bool = False, episodes: int
     agent = AGENT_CLASSES[algo](config, seed=seed)
     episode_log: list[dict] = []
     total_env_steps = 0
+    wall_before, cpu_before = 0.0, 0.0  # time spent in earlier runs of a resumed training
     if resume:
         if not (out / "checkpoint.pt").is_file():
             raise ConfigError(f"--resume: no checkpoint in {out}")
@@ -188,6 +193,7 @@ def train(algo: str, *, preset: str = "fast", noise: bool = False, episodes: int
         if differs:
             raise ConfigError(f"--resume: {out} was trained with other settings: {', '.join(differs)}")
         episode_log, total_env_steps = list(previous["episode_log"]), int(previous["total_env_steps"])
+        wall_before, cpu_before = previous.get("wall_time_s", 0.0), previous.get("cpu_time_s", 0.0)
     elif (out / "checkpoint.pt").exists():
         raise ConfigError(f"{out} already holds a checkpoint: pass --resume to continue it, or another --out")
     out.mkdir(parents=True, exist_ok=True)
@@ -202,12 +208,14 @@ def train(algo: str, *, preset: str = "fast", noise: bool = False, episodes: int
 
     def save():
         save_training_state(out, algo=algo, preset=preset, noise=noise, seed=seed, config=config, agent=agent,
-                            episode_log=episode_log, total_env_steps=total_env_steps)
+                            episode_log=episode_log, total_env_steps=total_env_steps,
+                            wall_time_s=wall_before + time.monotonic() - started,
+                            cpu_time_s=cpu_before + time.process_time() - cpu_started)
         write_rewards(out, episode_log)
 
     bar = tqdm(total=config.episodes, initial=min(len(episode_log), config.episodes), unit="ep",
                disable=not progress, file=sys.stderr, dynamic_ncols=True)
-    started, steps_at_start = time.monotonic(), total_env_steps
+    started, cpu_started, steps_at_start = time.monotonic(), time.process_time(), total_env_steps
     while len(episode_log) < config.episodes:
         obs = np.concatenate(observations)
         actions = agent.act(obs, explore=True, episodes_done=len(episode_log))
@@ -218,7 +226,10 @@ def train(algo: str, *, preset: str = "fast", noise: bool = False, episodes: int
             done = terminated | truncated
             final_obs = np.where(done[:, None], info["final_obs"], next_obs)
             terminal = terminated & ~(config.bootstrap_on_finish & info["finished"])
-            agent.observe(observations[g], split_actions[g], rewards, final_obs, terminal.astype(np.float32))
+            offset = info["deviation"] / (0.5 * sim.width)  # 1 = at the edge
+            learning_reward = config.reward_scale * rewards - config.centre_penalty * offset**2
+            agent.observe(observations[g], split_actions[g], learning_reward, final_obs,
+                          terminal.astype(np.float32))
             observations[g] = next_obs
             for i in np.flatnonzero(done):
                 episode_log.append({
@@ -281,7 +292,9 @@ def run(args: argparse.Namespace) -> int:
                        seed=args.seed, out=args.out, resume=args.resume)
     log = checkpoint["episode_log"][-100:]
     print(f"trained {checkpoint['algo']} ({checkpoint['preset']}, noise={checkpoint['noise']}) for "
-          f"{checkpoint['episodes']} episodes, {checkpoint['total_env_steps']} env steps; last 100 episodes: "
+          f"{checkpoint['episodes']} episodes, {checkpoint['total_env_steps']} env steps in "
+          f"{checkpoint['wall_time_s'] / 60:.1f} min ({checkpoint['cpu_time_s'] / 60:.1f} CPU min); "
+          f"last 100 episodes: "
           f"mean reward {np.mean([r['reward'] for r in log]):.1f}, "
           f"finish {100 * np.mean([r['finished'] for r in log]):.0f} %; saved in {args.out}")
     return 0

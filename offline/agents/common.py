@@ -34,7 +34,10 @@ class RunConfig:
     obs_scaling: bool = False  # scale the raw observation inside the network (the export keeps raw obs)
     mirror_symmetric: bool = False  # the network is mirror symmetric by construction (no turning bias)
     mirror_augment: bool = False  # mirror a random half of every sampled batch
-    reward_scale: float = 1.0  # rewards are multiplied by this before learning (keeps Q values ~O(10))
+    # The learning reward: reward_scale * the paper's reward - centre_penalty * (deviation / half width)^2,
+    # deviation from the simulator's centre line: privileged training information the policy never sees.
+    reward_scale: float = 1.0  # keeps Q values ~O(10) with the fast preset's 0.1
+    centre_penalty: float = 0.0
     bootstrap_on_finish: bool = False  # seeing the finish ends the episode but is not a terminal state
     gradient_steps_per_transition: float = 10.0  # gradient steps per collected environment transition
     batch_size: int = 64

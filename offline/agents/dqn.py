@@ -62,13 +62,14 @@ PRESETS: dict[str, DQNConfig] = {
         mirror_symmetric=True,
         mirror_augment=True,
         reward_scale=0.1,
+        centre_penalty=3.0,
         bootstrap_on_finish=True,
         lr=3e-4,
-        batch_size=256,
+        batch_size=128,
         buffer_size=300_000,
         epsilon_decay=0.99998,
         epsilon_end=0.02,
-        gradient_steps_per_transition=0.125,
+        gradient_steps_per_transition=1 / 64,
         target_update_interval=500,
         double_dqn=True,
         huber_loss=True,
@@ -168,7 +169,7 @@ class DQNAgent:
                 next_value = next_q_target.gather(1, next_actions).squeeze(1)
             else:
                 next_value = next_q_target.max(dim=1).values
-            target_q = b["rewards"] * cfg.reward_scale + cfg.gamma * (1.0 - b["terminals"]) * next_value
+            target_q = b["rewards"] + cfg.gamma * (1.0 - b["terminals"]) * next_value
         q = self.q_network(b["obs"]).gather(1, b["actions"].unsqueeze(1)).squeeze(1)
         loss = F.smooth_l1_loss(q, target_q) if cfg.huber_loss else F.mse_loss(q, target_q)
         self.optimizer.zero_grad()

@@ -65,13 +65,14 @@ PRESETS: dict[str, TD3Config] = {
         mirror_symmetric=True,
         mirror_augment=True,
         reward_scale=0.1,
+        centre_penalty=3.0,
         bootstrap_on_finish=True,
         actor_lr=3e-4,
         critic_lr=1e-3,
-        batch_size=256,
+        batch_size=512,
         buffer_size=300_000,
         exploration_noise=0.2,
-        gradient_steps_per_transition=0.25,
+        gradient_steps_per_transition=0.125,
         warmup_episodes=200,
         caps_temporal=0.5,
         caps_spatial=0.5,
@@ -204,7 +205,7 @@ class TD3Agent:
             noise = (self._randn(b["actions"]) * cfg.policy_noise).clamp(-cfg.noise_clip, cfg.noise_clip)
             next_actions = (self.actor_target(b["next_obs"]) + noise).clamp(-1.0, 1.0)
             next_q = self.critics_target(b["next_obs"], next_actions).min(dim=0).values  # clipped double-Q
-            target_q = b["rewards"] * cfg.reward_scale + cfg.gamma * (1.0 - b["terminals"]) * next_q
+            target_q = b["rewards"] + cfg.gamma * (1.0 - b["terminals"]) * next_q
         q = self.critics(b["obs"], b["actions"])
         critic_loss = F.mse_loss(q[0], target_q) + F.mse_loss(q[1], target_q)
         self.critic_optimizer.zero_grad()
