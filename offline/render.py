@@ -11,9 +11,10 @@ toward its normal yaw; seen from the front its top-left corner is on the viewer'
 
 Speed. The software in the loop renders one 640x480 frame per control step, so only each marker's
 bounding box is warped (one cv2.warpPerspective of a texture chosen near the marker's on-screen size,
-grey value and coverage in two channels), markers are painted far to near, and a frame with ten
-markers takes a few milliseconds. A marker with a corner behind the near plane is skipped; the back of
-a marker that faces away is drawn as a plain grey board (it still hides what is behind it).
+grey value and coverage in two channels; small markers at up to 4x resolution, then area-averaged
+like a camera pixel), markers are painted far to near, and a frame with ten markers takes about 3 ms.
+A marker with a corner behind the near plane is skipped; the back of a marker that faces away is
+drawn as a plain grey board (it still hides what is behind it).
 
 Effects (keyword arguments of ``render``): motion blur, Gaussian noise, brightness and contrast, and
 occluding rectangles.
@@ -34,7 +35,7 @@ from onboard.detect import aruco_dictionary
 
 DEFAULT_CAMERA_HEIGHT_UNITS = 0.3  # optical centre above the ground (0.255 m at 0.85 m per unit)
 PAD_SIZE_UNITS = 0.2  # white pad around the black square (original-code.md)
-NEAR_PLANE_UNITS = 0.05  # the original camera's near clip (0.05 m)
+NEAR_PLANE_UNITS = 0.05  # the original Gazebo camera's near clip (0.05 Gazebo metres = units)
 BACK_GREY = 90  # the unprinted back of a marker's board
 _CELL_LEVELS = (1, 2, 4, 8, 16, 32, 64)  # texture pixels per marker bit cell
 _SUPERSAMPLE_PX = 128  # small markers are warped at up to this size, then area-averaged
