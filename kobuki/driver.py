@@ -10,6 +10,10 @@ The link is alive while valid packets keep arriving (none for ``link_timeout_s``
 faults never escape the I/O thread: the driver drops the port, commands nothing, and reopens the same
 path every ``reconnect_interval_s`` until the device is back. All times are read from ``clock``
 (time.monotonic by default, a virtual clock in software-in-the-loop runs).
+
+Buttons are latched: the I/O thread compares every basic sensor record with the one before it, and
+``pressed_buttons()`` returns the presses since its previous call, so a press shorter than the caller's
+polling period is not lost.
 """
 
 from __future__ import annotations
@@ -86,7 +90,7 @@ class KobukiDriver:
 
         self._serial: serial.Serial | None = None
         self._io_lock = threading.Lock()  # guards the port: writes from any thread, reopen and close
-        self._state_lock = threading.Lock()  # guards the command and the odometry
+        self._state_lock = threading.Lock()  # guards the command, the odometry and the button latch
         self._thread: threading.Thread | None = None
         self._closing = threading.Event()
         self._firmware_seen = threading.Event()
@@ -96,6 +100,8 @@ class KobukiDriver:
         self._odometry = Odometry()
         self._command = (0, 0)
         self._command_t = 0.0
+        self._buttons_down = 0  # the button mask of the newest basic sensor record of this connection
+        self._buttons_pressed = 0  # presses (up -> down) since the last pressed_buttons()
         self._last_sent_t = -math.inf
         self._refused_firmware: p.FirmwareVersion | None = None
         self.reconnects = 0
@@ -162,6 +168,9 @@ class KobukiDriver:
                 pass
         with self._state_lock:
             self._odometry.rebase()  # another session's encoders are a new baseline, not motion
+            # Presses of a lost connection are stale by the time the base is back; the next one starts
+            # with every button up, as at open.
+            self._buttons_down = self._buttons_pressed = 0
         self._parser = p.StreamParser()
 
     # ---- commands ------------------------------------------------------------------------------------
@@ -228,6 +237,16 @@ class KobukiDriver:
         """The newest record of a sub-payload kind (e.g. "basic_sensor_data") and its receive time."""
         return self._latest.get(name)
 
+    def pressed_buttons(self) -> int:
+        """The buttons pressed since the previous call (mask 0x01 B0, 0x02 B1, 0x04 B2), then cleared.
+
+        A press is a button going down in one 50 Hz record after being up in the one before (a button
+        down in a connection's first record counts too); holding a button is one press. Presses are
+        kept until asked for, however seldom that is, and dropped with the port on a disconnect."""
+        with self._state_lock:
+            pressed, self._buttons_pressed = self._buttons_pressed, 0
+        return pressed
+
     @property
     def odometry(self) -> OdometryState:
         """Wheel odometry since open: (x_m, y_m, theta_rad, v_m_s, w_rad_s)."""
@@ -248,6 +267,8 @@ class KobukiDriver:
         if basic is not None:
             with self._state_lock:
                 self._odometry.update(basic.left_encoder, basic.right_encoder, basic.timestamp_ms)
+                self._buttons_pressed |= basic.buttons & ~self._buttons_down
+                self._buttons_down = basic.buttons
         firmware = records.get("firmware_version")
         if firmware is not None:
             refused = firmware.major != SUPPORTED_FIRMWARE_MAJOR

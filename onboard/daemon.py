@@ -7,7 +7,7 @@ One cycle, every period (200 ms at 5 Hz) on an absolute schedule:
 3. the state, the marker pair, theta and the reward, with the simulator's own functions (onboard/state.py);
 4. the policy's angular velocity (onboard/policy.py);
 5. the safety machine (onboard/safety.py) on all of the above plus the Kobuki's bumper, cliff, wheel
-   drop, buttons and link;
+   drop and link, and the buttons pressed since the previous cycle (the driver latches every press);
 6. the base command: ``driver.set_velocity(v, w)`` when armed and safe, else ``driver.stop()``;
 7. a field-log line (onboard/fieldlog.py) while a run is on, and sd_notify status and watchdog pings.
 
@@ -201,6 +201,7 @@ class Daemon:
         """Cycle until a stop request, ``max_cycles`` or (with run.once) the end of the first run."""
         max_cycles = max_cycles or self.config.run.max_cycles
         self._wait_for_first_frame()
+        self.driver.pressed_buttons()  # presses made while the daemon was starting up do not count
         self.notifier.ready(self._status_text())
         log.info(
             "running at %.1f Hz, %.3f m/s, %s",
@@ -279,6 +280,7 @@ class Daemon:
 
         feedback = self.driver.latest("basic_sensor_data")
         sensors = feedback[0] if feedback is not None else None
+        pressed = self.driver.pressed_buttons()
         inputs = safety.SafetyInputs(
             has_pair=pair,
             finish_seen=finished,
@@ -289,7 +291,7 @@ class Daemon:
             bumper=sensors.bumper if sensors else 0,
             cliff=sensors.cliff if sensors else 0,
             wheel_drop=sensors.wheel_drop if sensors else 0,
-            buttons=sensors.buttons if sensors else 0,
+            pressed=pressed,
             policy_error=policy_error,
         )
         verdict = safety.evaluate(self.safety, inputs, self.limits)
@@ -339,6 +341,7 @@ class Daemon:
                 "move": verdict.move,
                 "no_pair": self.safety.cycles_without_pair,
                 "stop": verdict.stopped_now,
+                "pressed": pressed,
             },
         }
         self._last_line = record

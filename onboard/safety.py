@@ -2,8 +2,9 @@
 
 Three modes. ``disarmed``: waiting for the operator (Kobuki button B0, or ``--autostart`` for the
 first run). ``armed``: the base may move. ``stopped``: a stop condition fired; the base is held at
-zero until B0 re-arms it. B1 disarms at any time. Every stop carries one reason, which the daemon
-logs.
+zero until B0 re-arms it. B1 disarms at any time. Buttons come in as presses since the previous
+cycle (latched by the Kobuki driver from every 50 Hz packet), so a press shorter than a cycle counts,
+and holding a button is one press. Every stop carries one reason, which the daemon logs.
 
 The stop conditions, checked in this order so the reported reason is the most urgent one:
 
@@ -82,7 +83,7 @@ class SafetyInputs:
     bumper: int = 0
     cliff: int = 0
     wheel_drop: int = 0
-    buttons: int = 0  # currently pressed buttons (B0 0x01, B1 0x02, B2 0x04)
+    pressed: int = 0  # buttons pressed since the previous cycle (B0 0x01, B1 0x02, B2 0x04)
     policy_error: str | None = None
 
 
@@ -92,7 +93,6 @@ class SafetyState:
     cycles_without_pair: int = 0  # consecutive armed cycles without a pair
     reason: str | None = None  # why the last stop happened (None before the first stop)
     detail: str | None = None  # e.g. the policy's error message, the frame age
-    buttons: int = 0  # the button mask of the previous cycle, for press edges
     arm_requested: bool = False  # --autostart: arm on the first evaluation
 
 
@@ -136,12 +136,12 @@ def hazard(inputs: SafetyInputs, cycles_without_pair: int, limits: SafetyLimits)
 
 
 def evaluate(state: SafetyState, inputs: SafetyInputs, limits: SafetyLimits = SafetyLimits()) -> Verdict:
-    """One cycle: buttons first (B1 disarms, B0 or a pending autostart arms), then the stop conditions."""
-    pressed = inputs.buttons & ~state.buttons  # press edges since the previous cycle
-    state = replace(state, buttons=inputs.buttons)
+    """One cycle: buttons first (B1 disarms, B0 or a pending autostart arms), then the stop conditions.
+
+    B1 wins over a B0 pressed in the same cycle."""
     was_armed = state.mode == ARMED
 
-    if pressed & BUTTON_DISARM:
+    if inputs.pressed & BUTTON_DISARM:
         state = replace(state, mode=DISARMED, arm_requested=False)
         if was_armed:
             state = replace(state, reason="disarmed", detail="button B1")
@@ -149,7 +149,7 @@ def evaluate(state: SafetyState, inputs: SafetyInputs, limits: SafetyLimits = Sa
         return Verdict(state, move=False)
 
     armed_now = False
-    if state.mode != ARMED and (pressed & BUTTON_ARM or state.arm_requested):
+    if state.mode != ARMED and (inputs.pressed & BUTTON_ARM or state.arm_requested):
         state = replace(state, mode=ARMED, arm_requested=False, cycles_without_pair=0)
         armed_now = True
     if state.mode != ARMED:

@@ -21,7 +21,7 @@ from onboard.notify import Notifier
 
 
 class _NoFeedback:
-    bumper = cliff = wheel_drop = buttons = 0
+    bumper = cliff = wheel_drop = buttons = timestamp_ms = 0
 
 
 def sensors(driver):
@@ -32,6 +32,15 @@ def sensors(driver):
 
 def moving(command) -> bool:
     return command[0] != 0
+
+
+def tap(emulator, driver, button: int, duration_s: float = 0.04) -> None:
+    """Press button Bn for less than a control cycle, and return once the driver's newest record shows
+    it released again: the cycle that follows reads the button up, and must still see the press."""
+    emulator.press_button(button, duration_s)
+    released_ms = round((emulator.time_s + duration_s) * 1000)  # at or after the emulated release
+    assert wait_for(lambda: sensors(driver).timestamp_ms > released_ms + 20)  # a whole packet after it
+    assert not sensors(driver).buttons & (1 << button)
 
 
 def test_watchdog_stops_on_exactly_the_tenth_cycle_without_a_pair(
@@ -74,8 +83,7 @@ def _fault(name, rig):
     elif name == "camera_lost":
         rig.camera.lost_flag = True
     elif name == "disarmed":
-        emu.press_button(1, duration_s=0.5)
-        assert wait_for(lambda: sensors(drv).buttons & 0x02)
+        tap(emu, drv, 1)
     elif name == "shutdown":
         rig.daemon.request_stop("shutdown")
 
@@ -138,16 +146,11 @@ def test_a_policy_error_stops_before_any_motion(tmp_path, scenes, detector, emul
 
 def test_b0_arms_and_each_run_gets_its_own_log(tmp_path, scenes, detector, emulator, driver):
     def press_b0():
-        emulator.press_button(0, duration_s=0.5)
-        assert wait_for(lambda: sensors(driver).buttons & 0x01)
-
-    def released_b0():  # the daemon samples B0 up before the second press
-        assert wait_for(lambda: not sensors(driver).buttons & 0x01)
+        tap(emulator, driver, 0)
 
     script = lambda k: "finish" if k in (6, 7) else "pair"  # noqa: E731
     rig = Rig(tmp_path, scenes, detector, emulator, driver, script, **{"run.autostart": False})
     rig.hooks[2] = press_b0
-    rig.hooks[10] = released_b0
     rig.hooks[12] = press_b0
     result = rig.run(max_cycles=16)
     assert all(rig.base[k] == (0, 0) for k in range(3))  # disarmed: never moved
@@ -156,6 +159,24 @@ def test_b0_arms_and_each_run_gets_its_own_log(tmp_path, scenes, detector, emula
     first, second = rig.logs()
     assert first.cycles[0]["n"] == 3 and first.footer["finished"] and first.footer["progress"] == 1.0
     assert second.header["run_index"] == 2 and second.footer["stop_reason"] == "max_cycles"
+
+
+def test_presses_shorter_than_a_cycle_arm_and_disarm(tmp_path, scenes, detector, emulator, driver):
+    rig = Rig(tmp_path, scenes, detector, emulator, driver, lambda k: "pair", **{"run.autostart": False})
+    tap(emulator, driver, 0)  # before the loop runs: a stale press, discarded at start-up
+    rig.hooks[2] = lambda: tap(emulator, driver, 0)
+    rig.hooks[6] = lambda: tap(emulator, driver, 1)
+    result = rig.run(max_cycles=10)
+    assert all(rig.base[k] == (0, 0) for k in range(3))  # disarmed until cycle 2
+    assert all(moving(rig.base[k]) for k in range(3, 7))  # armed by cycle 2
+    assert all(rig.base[k] == (0, 0) for k in range(7, 10))  # disarmed by cycle 6, and held
+    assert result.runs == 1 and result.stop_reasons == ["disarmed"]
+    (log,) = rig.logs()
+    first, last = log.cycles[0], log.cycles[-1]
+    assert first["n"] == 3 and first["safety"]["pressed"] == 0x01 and not first["kobuki"]["buttons"]
+    assert last["n"] == 7 and last["safety"]["pressed"] == 0x02 and not last["kobuki"]["buttons"]
+    assert last["safety"]["stop"] == "disarmed" and log.footer["stop_detail"] == "button B1"
+    assert all(c["safety"]["pressed"] == 0 for c in log.cycles[1:-1])
 
 
 def test_deployment_speed_scales_v_and_w_and_warns(tmp_path, scenes, detector, emulator, driver):

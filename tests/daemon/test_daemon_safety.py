@@ -30,11 +30,14 @@ def test_disarmed_until_b0_is_pressed_then_moves():
         verdict = S.evaluate(state, CLEAR)
         assert not verdict.move and verdict.state.mode == S.DISARMED
         state = verdict.state
-    verdict = S.evaluate(state, replace(CLEAR, buttons=S.BUTTON_ARM))
+    verdict = S.evaluate(state, replace(CLEAR, pressed=S.BUTTON_ARM))
     assert verdict.move and verdict.armed_now and verdict.state.mode == S.ARMED
-    # holding B0 is one press, not a re-arm every cycle
-    verdict = S.evaluate(verdict.state, replace(CLEAR, buttons=S.BUTTON_ARM))
+    # another B0 press while armed is not a new run
+    verdict = S.evaluate(verdict.state, replace(CLEAR, pressed=S.BUTTON_ARM))
     assert verdict.move and not verdict.armed_now
+    # no press, no change: the button's level is not an input
+    verdict = S.evaluate(verdict.state, CLEAR)
+    assert verdict.move and verdict.state.mode == S.ARMED
 
 
 def test_autostart_arms_on_the_first_evaluation_only():
@@ -69,7 +72,7 @@ def test_each_condition_stops_at_once_with_its_reason_and_holds(change, reason):
     held = S.evaluate(verdict.state, CLEAR)
     assert not held.move and held.stopped_now is None and held.state.reason == reason
     # B0 re-arms
-    rearmed = S.evaluate(held.state, replace(CLEAR, buttons=S.BUTTON_ARM))
+    rearmed = S.evaluate(held.state, replace(CLEAR, pressed=S.BUTTON_ARM))
     assert rearmed.move and rearmed.armed_now
 
 
@@ -106,14 +109,14 @@ def test_the_most_urgent_reason_wins():
 
 
 def test_b1_disarms_a_moving_robot_and_b0_does_not_arm_while_b1_is_pressed():
-    verdict = S.evaluate(armed(), replace(CLEAR, buttons=S.BUTTON_DISARM))
+    verdict = S.evaluate(armed(), replace(CLEAR, pressed=S.BUTTON_DISARM))
     assert verdict.stopped_now == "disarmed" and verdict.state.mode == S.DISARMED and not verdict.move
-    both = S.evaluate(S.initial_state(), replace(CLEAR, buttons=S.BUTTON_ARM | S.BUTTON_DISARM))
+    both = S.evaluate(S.initial_state(), replace(CLEAR, pressed=S.BUTTON_ARM | S.BUTTON_DISARM))
     assert not both.move and both.state.mode == S.DISARMED
 
 
 def test_arming_into_a_hazard_reports_the_hazard():
-    verdict = S.evaluate(S.initial_state(), replace(CLEAR, buttons=S.BUTTON_ARM, bumper=1))
+    verdict = S.evaluate(S.initial_state(), replace(CLEAR, pressed=S.BUTTON_ARM, bumper=1))
     assert verdict.armed_now and verdict.stopped_now == "bumper" and not verdict.move
 
 
@@ -134,7 +137,7 @@ inputs_strategy = st.builds(
     bumper=st.sampled_from([0] * 7 + [1]),
     cliff=st.sampled_from([0] * 7 + [4]),
     wheel_drop=st.sampled_from([0] * 7 + [2]),
-    buttons=st.sampled_from([0, 0, 0, S.BUTTON_ARM, S.BUTTON_DISARM]),
+    pressed=st.sampled_from([0, 0, 0, S.BUTTON_ARM, S.BUTTON_DISARM, S.BUTTON_ARM | S.BUTTON_DISARM]),
     policy_error=st.sampled_from([None] * 7 + ["boom"]),
 )
 
@@ -144,14 +147,11 @@ inputs_strategy = st.builds(
 def test_never_moves_into_a_hazard_and_never_after_a_stop_without_a_new_b0_press(autostart, sequence):
     state = S.initial_state(autostart)
     may_move = autostart  # an arming event has happened since the last stop
-    previous_buttons = 0
     for inputs in sequence:
         verdict = S.evaluate(state, inputs)
-        pressed = inputs.buttons & ~previous_buttons
-        previous_buttons = inputs.buttons
-        if pressed & S.BUTTON_DISARM:
+        if inputs.pressed & S.BUTTON_DISARM:
             may_move = False
-        elif pressed & S.BUTTON_ARM:
+        elif inputs.pressed & S.BUTTON_ARM:
             may_move = True
         if verdict.move:
             assert may_move

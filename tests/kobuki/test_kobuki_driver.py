@@ -101,6 +101,44 @@ def test_a_pulled_link_recovers(driver, emulator):
     assert driver.latest("firmware_version")[1] > 0  # versions asked for again
 
 
+def wait_for_packet_after(driver, emulator, duration_s: float) -> None:
+    """Wait until the driver's newest basic sensor record is stamped a whole packet after duration_s
+    of emulated time from now (e.g. after a button press of that duration has ended)."""
+    after_ms = round((emulator.time_s + duration_s) * 1000) + 20
+    wait_for(lambda: (newest_stamp(driver) or 0) > after_ms, what="a newer packet")
+
+
+def test_a_press_shorter_than_the_callers_period_is_latched_once(driver, emulator):
+    wait_for(lambda: driver.alive, what="link alive")
+    driver.pressed_buttons()
+    emulator.press_button(1, duration_s=0.03)  # one or two 50 Hz packets
+    wait_for_packet_after(driver, emulator, 0.03)
+    assert driver.latest("basic_sensor_data")[0].buttons == 0  # the level is already up again
+    assert driver.pressed_buttons() == 0x02
+    assert driver.pressed_buttons() == 0  # cleared by the call
+    emulator.press_button(0, duration_s=0.03)
+    emulator.press_button(2, duration_s=0.3)
+    wait_for_packet_after(driver, emulator, 0.03)
+    assert driver.pressed_buttons() == 0x05  # both, B2 still held
+    wait_for_packet_after(driver, emulator, 0.3)
+    assert driver.pressed_buttons() == 0  # holding a button is one press
+
+
+def test_presses_are_dropped_with_the_link(driver, emulator):
+    wait_for(lambda: driver.alive, what="link alive")
+    emulator.press_button(0, duration_s=0.03)
+    wait_for_packet_after(driver, emulator, 0.03)  # seen, not yet asked for
+    emulator.disconnect()
+    wait_for(lambda: not driver.connected, what="link dead")
+    emulator.reconnect()
+    wait_for(lambda: driver.alive, what="link back")
+    wait_for_packet_after(driver, emulator, 0.0)
+    assert driver.pressed_buttons() == 0
+    emulator.press_button(1, duration_s=0.03)  # the new connection latches presses again
+    wait_for_packet_after(driver, emulator, 0.03)
+    assert driver.pressed_buttons() == 0x02
+
+
 def test_silence_and_garbage(driver, emulator):
     wait_for(lambda: driver.alive, what="link alive")
     emulator.silence(True)
