@@ -32,12 +32,13 @@ def test_tiny_run_writes_rewards_and_a_resumable_checkpoint(algo, tmp_path, caps
     assert meta["algo"] == algo and meta["preset"] == "fast" and meta["config"]["tracks"] == "randomised"
 
     # a second run into the same directory must be asked to resume, and resuming continues the log
-    again = ["train", "--algo", algo, "--episodes", "6", "--seed", "2", "--out", str(out)]
+    more = len(first) + 5  # robots end episodes together, so the first run may have overshot 3
+    again = ["train", "--algo", algo, "--episodes", str(more), "--seed", "2", "--out", str(out)]
     assert main(again) != 0
     assert "--resume" in capsys.readouterr().err
     assert main([*again, "--resume"]) == 0
     resumed = rows(out)
-    assert len(resumed) >= 6 and resumed[: len(first)] == first
+    assert len(resumed) >= more and resumed[: len(first)] == first
     assert read_checkpoint(out / "checkpoint.pt")["total_env_steps"] > checkpoint["total_env_steps"]
 
 
