@@ -455,13 +455,12 @@ class BatchSim:
         rx, ry = self._pose[rows, 0][:, None] - ax, self._pose[rows, 1][:, None] - ay
         t = np.clip((rx * abx + ry * aby) / len2, 0.0, 1.0)
         d2 = (rx - t * abx) ** 2 + (ry - t * aby) ** 2
-        best = np.argmin(d2, axis=1)[:, None]
-        piece = np.take_along_axis(flat, best, axis=1)[:, 0]
+        pick = (np.arange(len(tr)), np.argmin(d2, axis=1))
+        piece = flat[pick]
         self._vertex[rows] = piece - first
         self._piece[rows] = piece
-        along = np.take_along_axis(t * np.sqrt(len2), best, axis=1)[:, 0]
-        self._s[rows] = np.take(bank.cl_s, piece) + along
-        self._deviation[rows] = np.sqrt(np.take_along_axis(d2, best, axis=1)[:, 0])
+        self._s[rows] = np.take(bank.cl_s, piece) + t[pick] * np.sqrt(len2[pick])
+        self._deviation[rows] = np.sqrt(d2[pick])
 
     def _progress(self) -> np.ndarray:
         """Fraction of pair midpoints passed, from each robot's arc length."""

@@ -29,3 +29,21 @@ def test_pursuit_finishes_single_segments_from_all_three_starts(spec):
     assert info["finished"].all() or all(sim.step(np.zeros(3))[2])
     assert (info["progress"] == 1.0).all()
     assert not info["crashed"].any() and not info["lost"].any()
+
+
+def test_the_oval_lap_starts_clear_of_its_end_and_finishes_after_a_whole_lap():
+    sim = BatchSim(6, tracks=["oval-acw", "oval-cw"], starts=["L", "L", "C", "C", "R", "R"], autoreset=False)
+    sim.reset()
+    ids, _, _, valid = sim.detect()
+    assert not (valid & ((ids == 0) | (ids > 100))).any()  # the lap's end lies over the start, unseen
+    theta, has_pair = np.zeros(6), np.zeros(6, bool)
+    steps = np.zeros(6, int)
+    for _ in range(C.MAX_EPISODE_STEPS):
+        _, _, term, trunc, info = sim.step(pursuit_angular_velocity(theta, has_pair))
+        theta, has_pair = info["theta"], info["has_pair"]
+        steps = info["episode_steps"]
+        if (term | trunc).all():
+            break
+    assert (info["progress"] == 1.0).all()
+    lap = sim.track(0).length - sim.camera.max_range  # the finish comes into range 8 units before it
+    assert (steps * 0.1 > 0.95 * lap).all()

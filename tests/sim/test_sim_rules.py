@@ -200,3 +200,20 @@ def test_detection_noise_dropout_and_latency():
     np.testing.assert_array_equal(seen[0], obs0)  # still the detections from the start pose
     clean_obs = [clean.step(np.zeros(1))[0] for _ in range(5)]
     np.testing.assert_allclose(seen[4], clean_obs[1], atol=1e-6)  # 3 steps late
+
+
+def test_camera_presets_and_validation():
+    from offline.sim import CAMERA_PRESETS
+    from onboard.errors import ConfigError
+
+    assert CAMERA_PRESETS["paper"].hfov_deg == 60.0 and CAMERA_PRESETS["d435"].hfov_deg == 55.0
+    seen = {}
+    for name in ("paper", "d435"):
+        sim = BatchSim(1, tracks=["left"], starts="R", camera=name, seed=0)
+        sim.reset()
+        ids, _, _, valid = sim.detect()
+        seen[name] = set(ids[valid].tolist())
+    assert seen["d435"] < seen["paper"]  # the narrower camera sees a strict subset here
+    for bad in (dict(hfov_deg=200.0), dict(min_range=9.0), dict(dropout=1.0), dict(latency_steps=-1)):
+        with pytest.raises(ConfigError):
+            BatchSim(1, camera=CameraModel(**bad))
