@@ -209,11 +209,11 @@ def test_camera_presets_and_validation():
     assert CAMERA_PRESETS["paper"].hfov_deg == 60.0 and CAMERA_PRESETS["d435"].hfov_deg == 55.0
     seen = {}
     for name in ("paper", "d435"):
-        sim = BatchSim(1, tracks=["left"], starts="R", camera=name, seed=0)
+        sim = BatchSim(1, tracks=["straight"], starts="C", camera=name, seed=0)
         sim.reset()
         ids, _, _, valid = sim.detect()
         seen[name] = set(ids[valid].tolist())
-    assert seen["d435"] < seen["paper"]  # the narrower camera sees a strict subset here
+    assert seen["d435"] < seen["paper"] and {3, 4} <= seen["paper"] - seen["d435"]  # pair 2 at 26.6 deg
     for bad in (dict(hfov_deg=200.0), dict(min_range=9.0), dict(dropout=1.0), dict(latency_steps=-1)):
         with pytest.raises(ConfigError):
             BatchSim(1, camera=CameraModel(**bad))
