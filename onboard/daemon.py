@@ -3,7 +3,8 @@
 One cycle, every period (200 ms at 5 Hz) on an absolute schedule:
 
 1. the newest camera frame (its age counts: older than two periods is no observation);
-2. ArUco detections with pose, in track units (onboard/detect.py);
+2. ArUco detections with pose, in track units (onboard/detect.py); a frame whose size differs from
+   the calibration's is refused before the first run is armed and, later, is a ``frame_size`` stop;
 3. the state, the marker pair, theta and the reward, with the simulator's own functions (onboard/state.py);
 4. the policy's angular velocity (onboard/policy.py);
 5. the safety machine (onboard/safety.py) on all of the above plus the Kobuki's bumper, cliff, wheel
@@ -38,8 +39,10 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from onboard import contract as C
 from onboard import safety
 from onboard.config import DaemonConfig
+from onboard.detect import FrameSizeError
 from onboard.errors import RacerError
 from onboard.fieldlog import FieldLogWriter
 from onboard.notify import Notifier
@@ -158,6 +161,11 @@ def pair_index(left_id: int, right_id: int) -> int:
     return min((left_id + 1) // 2, right_id // 2)
 
 
+def highest_pair_in_view(detections) -> int:
+    """The highest pair k any detected marker belongs to (ids 2k-1, 2k); 0 when no pair marker is seen."""
+    return max(((int(d.id) + 1) // 2 for d in detections if d.id != C.FINISH_ID), default=0)
+
+
 class Daemon:
     """The control loop over injected parts (the robot's, or the software-in-the-loop's)."""
 
@@ -184,13 +192,21 @@ class Daemon:
         self.warnings = self.speeds.warnings(contract)
         for note in self.warnings:
             log.warning(note)
-        self.limits = safety.SafetyLimits(period_s=self.period_s)
+        self.limits = safety.SafetyLimits(period_s=self.period_s, track_pairs=config.run.pairs)
+        if config.run.pairs is None and config.run.track_spec is not None:
+            # onboard/ cannot build a track spec (offline/track.py): the pair count must be given.
+            self.warnings.append(
+                "run.track_spec without run.pairs: the finish marker counts on sight (set run.pairs on a "
+                "closed track, whose finish marker is in view from the start)"
+            )
+            log.warning(self.warnings[-1])
         self.safety = safety.initial_state(autostart=config.run.autostart)
         self.result = DaemonResult()
         self._run: _Run | None = None
         self._stop_request: str | None = None
         self._last_status_t = -math.inf
         self._last_line: dict[str, Any] = {}
+        self._frame_error: str | None = None  # the previous frame's, to log a new error once
 
     # --- control --------------------------------------------------------------------------------
     def request_stop(self, reason: str = "shutdown") -> None:
@@ -240,11 +256,22 @@ class Daemon:
         return self.result
 
     def _wait_for_first_frame(self) -> None:
+        """Wait for the camera's first frame and check its size: a wrong size is a ConfigError (exit 2)."""
         deadline = self.clock.now() + CAMERA_STARTUP_TIMEOUT_S
-        while self.camera.latest() is None and self._stop_request is None:
+        while (frame := self.camera.latest()) is None and self._stop_request is None:
             if self.clock.now() >= deadline:
                 raise RacerError(f"the camera gave no frame within {CAMERA_STARTUP_TIMEOUT_S:.0f} s")
             self.clock.sleep_until(self.clock.now() + self.period_s / 4)
+        if frame is None:
+            return
+        height, width = frame.image.shape[:2]
+        calibration = self.detector.intrinsics
+        if (width, height) != (calibration.width, calibration.height):
+            raise FrameSizeError(
+                f"the camera's frames are {width}x{height} but the calibration is for "
+                f"{calibration.width}x{calibration.height}: set the camera to that size "
+                "([camera.options]) or calibrate at this one"
+            )
 
     def _halt(self, reason: str) -> None:
         """Zero the base, close the run's log with ``reason``, tell systemd we are stopping."""
@@ -265,7 +292,7 @@ class Daemon:
         now = self.clock.now()
         frame_age = None if frame is None else now - frame.t
         t1 = time.perf_counter()
-        detections = self.detector.detect(frame.image) if frame is not None else []
+        detections, frame_error = self._detect(frame)
         t2 = time.perf_counter()
         ids, x, z, valid = detections_to_arrays(detections)
         state = build_state(ids, x, z, valid)
@@ -288,6 +315,8 @@ class Daemon:
             frame_age_s=frame_age,
             camera_lost=bool(self.camera.lost),
             link_alive=bool(self.driver.alive),
+            highest_pair_in_view=highest_pair_in_view(detections),
+            frame_error=frame_error,
             bumper=sensors.bumper if sensors else 0,
             cliff=sensors.cliff if sensors else 0,
             wheel_drop=sensors.wheel_drop if sensors else 0,
@@ -323,6 +352,7 @@ class Daemon:
             "t": scheduled_t,
             "late_s": now - scheduled_t,
             "frame": None if frame is None else {"seq": frame.seq, "t": frame.t, "age_s": frame_age},
+            "frame_error": frame_error,
             "detections": [[int(d.id), float(d.x), float(d.z)] for d in detections],
             "state": state[0],
             "pair": {"left": int(left_id[0]), "right": int(right_id[0]), "index": pair_k} if pair else None,
@@ -340,6 +370,7 @@ class Daemon:
                 "mode": self.safety.mode,
                 "move": verdict.move,
                 "no_pair": self.safety.cycles_without_pair,
+                "highest_seen": self.safety.highest_pair_seen,
                 "stop": verdict.stopped_now,
                 "pressed": pressed,
             },
@@ -358,9 +389,23 @@ class Daemon:
             if verdict.stopped_now:
                 self._end_run(verdict.stopped_now, self.safety.detail)
         if verdict.stopped_now:
-            log.info("stop: %s (%s)", verdict.stopped_now, self.safety.detail)
+            level = logging.INFO if verdict.stopped_now in ("finish", "disarmed") else logging.WARNING
+            log.log(level, "stop: %s (%s)", verdict.stopped_now, self.safety.detail)
         self._notify(now, healthy=record["late_s"] <= self.period_s and not inputs.camera_lost)
         return record
+
+    def _detect(self, frame) -> tuple[list, str | None]:
+        """The frame's detections and None, or no detections and why the frame is unusable."""
+        if frame is None:
+            return [], None
+        try:
+            detections, error = self.detector.detect(frame.image), None
+        except FrameSizeError as exc:  # e.g. the camera came back at another size: a stop, not a crash
+            detections, error = [], str(exc)
+            if error != self._frame_error:
+                log.error("unusable frame: %s", error)
+        self._frame_error = error
+        return detections, error
 
     def _act(self, state: np.ndarray, theta: np.ndarray, has_pair: np.ndarray) -> tuple[float, str | None]:
         """The policy's angular velocity (rad/s) and None, or (0, the error) for any failure."""

@@ -60,7 +60,6 @@ def run(args: argparse.Namespace) -> int:
     from kobuki.driver import KobukiDriver
     from onboard.camera import load_calibration, open_camera
     from onboard.daemon import Daemon, DeploymentSpeeds
-    from onboard.detect import MarkerDetector
     from onboard.errors import ConfigError
     from onboard.notify import Notifier
     from onboard.policy import load_policy
@@ -87,13 +86,7 @@ def run(args: argparse.Namespace) -> int:
         intrinsics = calibration or camera.intrinsics
         if intrinsics is None:
             raise ConfigError(f"{config.camera.uri} has no intrinsics of its own: set camera.calibration")
-        marker_size_m = config.camera.marker_size_m or policy_marker_size_m(speeds.unit_length_m)
-        detector = MarkerDetector(
-            intrinsics,
-            dictionary=config.camera.dictionary,
-            marker_size_m=marker_size_m,
-            unit_length_m=speeds.unit_length_m,
-        )
+        detector = build_detector(config, intrinsics, speeds.unit_length_m)
         with KobukiDriver(config.kobuki.port) as driver:
             daemon = Daemon(
                 config, camera=camera, detector=detector, policy=policy, driver=driver, notifier=notifier
@@ -110,6 +103,25 @@ def run(args: argparse.Namespace) -> int:
         f"{result.deadline_misses} deadline misses\n"
     )
     return 0
+
+
+def build_detector(config, intrinsics, unit_length_m: float):
+    """The daemon's MarkerDetector for this configuration and track unit (m).
+
+    The marker size is camera.marker_size_m, else the contract's size at this track unit. With the
+    track's pair count known (run.pairs) ids beyond the track's last, 2 * pairs, are dropped: they can
+    only be misreads (distant markers' bits), and one would otherwise enter the state.
+    """
+    from onboard.detect import MarkerDetector
+
+    pairs = config.run.pairs
+    return MarkerDetector(
+        intrinsics,
+        dictionary=config.camera.dictionary,
+        marker_size_m=config.camera.marker_size_m or policy_marker_size_m(unit_length_m),
+        unit_length_m=unit_length_m,
+        max_id=2 * pairs if pairs else None,
+    )
 
 
 def policy_marker_size_m(unit_length_m: float) -> float:

@@ -17,11 +17,21 @@ reason             condition
 ``cliff``          a cliff sensor fires
 ``wheel_drop``     a wheel is dropped (the robot was lifted or fell)
 ``camera_lost``    the camera reports it is lost
+``frame_size``     the frame's size differs from the calibration's (its poses would be wrong)
 ``stale_frame``    no frame, or the newest frame is older than two control periods
-``finish``         the finish marker (id 0) is detected: a finished run
+``finish``         the finish marker (id 0) is detected, and counts (below): a finished run
 ``proximity``      the nearest detected marker is <= 0.5 units away (a crash in simulation)
 ``no_pair``        the 10th consecutive cycle without a marker pair (the simulator's watchdog)
 =================  =====================================================================
+
+The finish rule. On a closed track (the ovals) the finish marker stands 3 units past the lap's last
+pair, which is just ahead of the start: it is in view from the start pose. So when the track's number
+of pairs is known (``SafetyLimits.track_pairs``), the finish marker counts only once the run has had
+a marker of one of the track's last pairs in view: a pair >= pairs - FINISH_MARGIN_PAIRS (pair k is
+ids 2k-1 and 2k). Before that a visible id 0 is ignored: no stop (the state never contains it). The
+pairs *in view* count, not the daemon's current pair (the lowest visible ids): at the end of a lap
+the next lap's pairs 1 and 2 come into view ahead and become the current pair before the finish
+marker does. Without a pair count (a single segment, an unknown track) the finish counts on sight.
 
 Besides those, ``disarmed`` (B1) and any reason the daemon itself requests with :func:`request_stop`
 (``shutdown`` on SIGTERM/SIGINT, ``max_cycles``).
@@ -41,6 +51,10 @@ DISARMED, ARMED, STOPPED = "disarmed", "armed", "stopped"
 BUTTON_ARM = 0x01  # B0
 BUTTON_DISARM = 0x02  # B1
 
+# The finish counts once a pair >= pairs - FINISH_MARGIN_PAIRS was in view: the last pairs may be
+# missed (occluded, too close to the frame's edge), the pairs before them are in view for many cycles.
+FINISH_MARGIN_PAIRS = 3
+
 # Reasons, most urgent first (see the module docstring).
 HAZARD_REASONS = (
     "policy_error",
@@ -49,6 +63,7 @@ HAZARD_REASONS = (
     "cliff",
     "wheel_drop",
     "camera_lost",
+    "frame_size",
     "stale_frame",
     "finish",
     "proximity",
@@ -64,10 +79,16 @@ class SafetyLimits:
     max_frame_age_periods: float = 2.0  # a frame older than this many periods is no observation
     crash_distance_units: float = C.CRASH_DISTANCE_UNITS
     pair_watchdog_steps: int = C.PAIR_WATCHDOG_STEPS
+    track_pairs: int | None = None  # marker pairs of the track; None: unknown, the finish counts on sight
 
     @property
     def max_frame_age_s(self) -> float:
         return self.max_frame_age_periods * self.period_s
+
+    @property
+    def finish_from_pair(self) -> int:
+        """The pair that must have been in view before the finish marker counts (0: always counts)."""
+        return 0 if self.track_pairs is None else max(0, self.track_pairs - FINISH_MARGIN_PAIRS)
 
 
 @dataclass(frozen=True)
@@ -85,12 +106,15 @@ class SafetyInputs:
     wheel_drop: int = 0
     pressed: int = 0  # buttons pressed since the previous cycle (B0 0x01, B1 0x02, B2 0x04)
     policy_error: str | None = None
+    highest_pair_in_view: int = 0  # highest pair k among the detected markers (ids 2k-1, 2k); 0: none
+    frame_error: str | None = None  # the frame could not be used (its size differs from the calibration's)
 
 
 @dataclass(frozen=True)
 class SafetyState:
     mode: str = DISARMED
     cycles_without_pair: int = 0  # consecutive armed cycles without a pair
+    highest_pair_seen: int = 0  # highest pair in view since the run was armed (the finish rule)
     reason: str | None = None  # why the last stop happened (None before the first stop)
     detail: str | None = None  # e.g. the policy's error message, the frame age
     arm_requested: bool = False  # --autostart: arm on the first evaluation
@@ -108,8 +132,10 @@ def initial_state(autostart: bool = False) -> SafetyState:
     return SafetyState(arm_requested=autostart)
 
 
-def hazard(inputs: SafetyInputs, cycles_without_pair: int, limits: SafetyLimits) -> tuple[str, str] | None:
-    """The most urgent stop condition of this cycle as (reason, detail), or None."""
+def hazard(inputs: SafetyInputs, state: SafetyState, limits: SafetyLimits) -> tuple[str, str] | None:
+    """The most urgent stop condition of this cycle as (reason, detail), or None.
+
+    ``state`` is the armed state updated with this cycle's inputs (pair count, highest pair seen)."""
     if inputs.policy_error is not None:
         return "policy_error", inputs.policy_error
     if not inputs.link_alive:
@@ -122,16 +148,19 @@ def hazard(inputs: SafetyInputs, cycles_without_pair: int, limits: SafetyLimits)
         return "wheel_drop", f"mask 0x{inputs.wheel_drop:02x}"
     if inputs.camera_lost:
         return "camera_lost", "the camera reports lost"
+    if inputs.frame_error is not None:
+        return "frame_size", inputs.frame_error
     if inputs.frame_age_s is None:
         return "stale_frame", "no frame"
     if not inputs.frame_age_s <= limits.max_frame_age_s:  # also catches NaN
         return "stale_frame", f"frame {inputs.frame_age_s:.3f} s old"
-    if inputs.finish_seen:
-        return "finish", "finish marker seen"
+    if inputs.finish_seen and state.highest_pair_seen >= limits.finish_from_pair:
+        seen = f" after pair {state.highest_pair_seen} of {limits.track_pairs}" if limits.track_pairs else ""
+        return "finish", "finish marker seen" + seen
     if inputs.nearest_distance_units <= limits.crash_distance_units:
         return "proximity", f"marker {inputs.nearest_distance_units:.2f} units away"
-    if cycles_without_pair >= limits.pair_watchdog_steps:
-        return "no_pair", f"{cycles_without_pair} cycles without a marker pair"
+    if state.cycles_without_pair >= limits.pair_watchdog_steps:
+        return "no_pair", f"{state.cycles_without_pair} cycles without a marker pair"
     return None
 
 
@@ -150,14 +179,17 @@ def evaluate(state: SafetyState, inputs: SafetyInputs, limits: SafetyLimits = Sa
 
     armed_now = False
     if state.mode != ARMED and (inputs.pressed & BUTTON_ARM or state.arm_requested):
-        state = replace(state, mode=ARMED, arm_requested=False, cycles_without_pair=0)
+        state = replace(state, mode=ARMED, arm_requested=False, cycles_without_pair=0, highest_pair_seen=0)
         armed_now = True
     if state.mode != ARMED:
         return Verdict(state, move=False)
 
-    without_pair = 0 if inputs.has_pair else state.cycles_without_pair + 1
-    state = replace(state, cycles_without_pair=without_pair)
-    found = hazard(inputs, without_pair, limits)
+    state = replace(
+        state,
+        cycles_without_pair=0 if inputs.has_pair else state.cycles_without_pair + 1,
+        highest_pair_seen=max(state.highest_pair_seen, inputs.highest_pair_in_view),
+    )
+    found = hazard(inputs, state, limits)
     if found is None:
         return Verdict(state, move=True, armed_now=armed_now)
     reason, detail = found

@@ -28,14 +28,25 @@ def track():
 
 @pytest.fixture(scope="session")
 def scenes(track):
-    """Rendered 640x480 BGR frames by scene name (see SCENE_POSES)."""
-    from offline.render import TrackRenderer
+    """Rendered 640x480 BGR frames by scene name (see SCENE_POSES), and "resized": the start-line
+    frame at 848x480, another of the D435's modes, which the 640x480 calibration does not fit."""
+    import cv2
 
+    from offline.render import TrackRenderer
+    from offline.track import build_track
+
+    oval = build_track("oval-acw")
     renderers = {
-        "normal": TrackRenderer(track, D435_640X480),
-        "low": TrackRenderer(track, D435_640X480, camera_height_units=0.1),
+        "normal": (track, TrackRenderer(track, D435_640X480)),
+        "low": (track, TrackRenderer(track, D435_640X480, camera_height_units=0.1)),
+        "oval": (oval, TrackRenderer(oval, D435_640X480)),
     }
-    return {name: renderers[kind].render(pose(track)) for name, (kind, pose) in SCENE_POSES.items()}
+    frames = {}
+    for name, (kind, pose) in SCENE_POSES.items():
+        scene_track, renderer = renderers[kind]
+        frames[name] = renderer.render(pose(scene_track))
+    frames["resized"] = cv2.resize(frames["pair"], (848, 480), interpolation=cv2.INTER_AREA)
+    return frames
 
 
 @pytest.fixture(scope="session")

@@ -15,14 +15,22 @@ from onboard.fieldlog import find_logs, read_log
 from onboard.policy import load_policy
 
 SCENE_POSES = {
-    # the start line: pairs 3 and on in view
+    # Scene name -> (renderer, pose on that renderer's track). "normal" and "low" render the straight
+    # segment (15 pairs), "oval" the oval-acw track (90 pairs, the finish marker 3 units past the start).
+    # the start line: pairs 3 to 9 in view
     "pair": ("normal", lambda t: t.start_pose("C")),
+    # 1 unit before pair 8: pairs 10 to 15 in view, the finish marker not yet
+    "ahead": ("normal", lambda t: (t.pair_midpoints[7][0] - 1.0, t.pair_midpoints[7][1], 0.0)),
     # facing back from the start: no marker at all
     "none": ("normal", lambda t: (*t.start_pose("C")[:2], math.pi)),
     # past the last pair, looking at the finish marker 2.5 units ahead
     "finish": ("normal", lambda t: (t.marker_xy[-1][0] - 2.5, t.marker_xy[-1][1], 0.0)),
     # 0.45 units behind the low left marker of pair 1, camera at its height
     "close": ("low", lambda t: (t.marker_xy[0][0] - 0.45, t.marker_xy[0][1], 0.0)),
+    # the oval's start: pairs 2 to 6 and the finish marker 3 units ahead in view
+    "oval_start": ("oval", lambda t: t.start_pose("C")),
+    # 6 units before the end of the lap: pairs 87 to 90, the finish marker and the next lap's pair 1
+    "oval_lap_end": ("oval", lambda t: (t.pair_midpoints[-1][0] - 6.0, t.pair_midpoints[-1][1], 0.0)),
 }
 
 

@@ -88,14 +88,15 @@ def _fault(name, rig):
         rig.daemon.request_stop("shutdown")
 
 
-def script_with(scene_from_3):
-    return lambda k: "pair" if k < 3 else scene_from_3
+def script_with(scene_from_3, first="pair"):
+    return lambda k: first if k < 3 else scene_from_3
 
 
 @pytest.mark.parametrize(
     "reason, script, fault",
     [
-        ("finish", script_with("finish"), None),
+        ("finish", script_with("finish", first="ahead"), None),  # the last pairs were in view
+        ("frame_size", script_with("resized"), None),
         ("proximity", script_with("close"), None),
         ("stale_frame", script_with(("pair", 2.5 / C.CONTROL_RATE_HZ)), None),
         ("stale_frame", script_with(None), None),
@@ -119,6 +120,9 @@ def test_each_stop_reason_zeroes_the_base_in_its_cycle_and_holds(
     assert [c["safety"]["stop"] for c in log.cycles] == [None, None, None, reason]
     assert log.footer["stop_reason"] == reason
     assert moving(rig.base[3])
+    if reason == "frame_size":  # the detector's FrameSizeError became this stop, not an exception
+        assert "848x480" in log.footer["stop_detail"] and "640x480" in log.footer["stop_detail"]
+        assert log.cycles[-1]["frame_error"] == log.footer["stop_detail"]
     if reason != "link_lost":  # a silent base still obeys: it got the zero, but the hand-over cannot tell
         assert all(rig.base[k] == (0, 0) for k in range(4, 8))
 
@@ -148,7 +152,7 @@ def test_b0_arms_and_each_run_gets_its_own_log(tmp_path, scenes, detector, emula
     def press_b0():
         tap(emulator, driver, 0)
 
-    script = lambda k: "finish" if k in (6, 7) else "pair"  # noqa: E731
+    script = lambda k: "finish" if k in (6, 7) else "ahead"  # noqa: E731
     rig = Rig(tmp_path, scenes, detector, emulator, driver, script, **{"run.autostart": False})
     rig.hooks[2] = press_b0
     rig.hooks[12] = press_b0
@@ -243,7 +247,7 @@ def test_sd_notify_ready_status_watchdog_stopping(tmp_path, scenes, detector, em
 
 
 def test_once_ends_the_daemon_with_its_first_run(tmp_path, scenes, detector, emulator, driver):
-    script = lambda k: "pair" if k < 3 else "finish"  # noqa: E731
+    script = lambda k: "ahead" if k < 3 else "finish"  # noqa: E731
     rig = Rig(tmp_path, scenes, detector, emulator, driver, script, **{"run.once": True})
     result = rig.run(max_cycles=30)
     assert result.stop_reasons == ["finish"] and result.cycles == 4 and result.runs == 1

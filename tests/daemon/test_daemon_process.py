@@ -16,7 +16,7 @@ import cv2
 import pytest
 from daemon_rig import wait_for
 
-from onboard.camera import D435_640X480, save_calibration
+from onboard.camera import D435_640X480, Intrinsics, save_calibration
 from onboard.fieldlog import find_logs, read_log
 
 REPLAY_FRAMES = 300  # 10 s at 30 fps: longer than any test needs
@@ -136,4 +136,20 @@ def test_a_bad_policy_config_or_calibration_exits_2_before_anything_is_commanded
     assert len(lines) == 1 and lines[0].startswith("racer onboard: error: ") and needle in lines[0], err
     time.sleep(0.2)  # the emulator reads its pty every 20 ms: anything written would have arrived
     assert emulator.commands_received == 0
+    assert not (tmp_path / "logs").exists()
+
+
+def test_frames_of_another_size_than_the_calibration_exit_2_before_the_first_run(setup, emulator):
+    tmp_path, config = setup
+    calibration = tmp_path / "d435-848.json"
+    save_calibration(Intrinsics.pinhole(848, 480, fx=612.4, fy=610.7, cx=424.0, cy=240.0), calibration)
+    args = ["--autostart", "--calibration", str(calibration)]
+    process = start_daemon(config, emulator, tmp_path / "logs", *args)
+    out, err = process.communicate(timeout=60)
+    assert process.returncode == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("racer onboard: error: "), err
+    assert "frames are 640x480 but the calibration is for 848x480" in lines[0]
+    time.sleep(0.2)  # the emulator reads its pty every 20 ms: anything written would have arrived
+    assert emulator.commanded == (0, 0) and emulator.pose == pytest.approx((0.0, 0.0, 0.0), abs=1e-12)
     assert not (tmp_path / "logs").exists()

@@ -12,7 +12,7 @@ from onboard.fieldlog import find_logs
 
 
 def finish_after_3(k):
-    return "pair" if k < 3 else "finish"
+    return "ahead" if k < 3 else "finish"
 
 
 def lose_pair_after_3(k):
@@ -21,7 +21,8 @@ def lose_pair_after_3(k):
 
 @pytest.fixture
 def logs(tmp_path, scenes, detector, emulator, driver):
-    """Seven runs of the pursuit policy; the pair in view is pair 3 of 15 (ids 5 and 6)."""
+    """Seven runs of the pursuit policy; the pair in view is pair 3 of 15 (ids 5 and 6), except in the
+    finished runs, which see the last pairs before the finish marker."""
     runs = [
         ({"run.track": "straight", "run.start": "C"}, finish_after_3, 30),  # finished: 100 %
         ({"run.track": "straight", "run.start": "C"}, lose_pair_after_3, 30),  # no_pair at 3/15

@@ -57,6 +57,7 @@ def test_autostart_arms_on_the_first_evaluation_only():
         ({"cliff": 0x04}, "cliff"),
         ({"wheel_drop": 0x01}, "wheel_drop"),
         ({"camera_lost": True}, "camera_lost"),
+        ({"frame_error": "frame is 848x480 but the calibration is for 640x480"}, "frame_size"),
         ({"frame_age_s": None}, "stale_frame"),
         ({"frame_age_s": 2.01 / C.CONTROL_RATE_HZ}, "stale_frame"),
         ({"frame_age_s": math.nan}, "stale_frame"),
@@ -120,6 +121,37 @@ def test_arming_into_a_hazard_reports_the_hazard():
     assert verdict.armed_now and verdict.stopped_now == "bumper" and not verdict.move
 
 
+OVAL = S.SafetyLimits(track_pairs=90)  # the finish counts from pair 87 on
+
+
+def test_with_the_pair_count_known_the_finish_counts_only_after_the_last_pairs_were_in_view():
+    state = S.evaluate(S.initial_state(autostart=True), CLEAR, OVAL).state
+    for in_view in (6, 40, 86):  # the lap: the finish marker in view at the start and across the infield
+        verdict = S.evaluate(state, replace(CLEAR, finish_seen=True, highest_pair_in_view=in_view), OVAL)
+        assert verdict.move and verdict.stopped_now is None
+        state = verdict.state
+    # a pair >= 87 in view, then only the next lap's first pairs: the finish counts from then on
+    state = S.evaluate(state, replace(CLEAR, highest_pair_in_view=87), OVAL).state
+    verdict = S.evaluate(state, replace(CLEAR, finish_seen=True, highest_pair_in_view=2), OVAL)
+    assert verdict.stopped_now == "finish" and not verdict.move
+    assert verdict.state.detail == "finish marker seen after pair 87 of 90"
+
+
+def test_the_pairs_seen_start_again_with_each_run():
+    state = S.evaluate(S.initial_state(autostart=True), replace(CLEAR, highest_pair_in_view=90), OVAL).state
+    state = S.evaluate(state, replace(CLEAR, pressed=S.BUTTON_DISARM), OVAL).state
+    # seen while disarmed: not part of any run
+    state = S.evaluate(state, replace(CLEAR, highest_pair_in_view=90), OVAL).state
+    verdict = S.evaluate(state, replace(CLEAR, pressed=S.BUTTON_ARM, finish_seen=True), OVAL)
+    assert verdict.armed_now and verdict.move and verdict.state.highest_pair_seen == 0
+
+
+def test_without_a_pair_count_the_finish_counts_on_sight():
+    assert S.evaluate(armed(), replace(CLEAR, finish_seen=True)).stopped_now == "finish"
+    short = S.SafetyLimits(track_pairs=2)  # fewer pairs than the margin: any run counts
+    assert S.evaluate(armed(), replace(CLEAR, finish_seen=True), short).stopped_now == "finish"
+
+
 def test_requested_stop_is_a_run_end_only_when_armed():
     verdict = S.request_stop(armed(), "shutdown")
     assert verdict.stopped_now == "shutdown" and verdict.state.mode == S.STOPPED
@@ -139,23 +171,26 @@ inputs_strategy = st.builds(
     wheel_drop=st.sampled_from([0] * 7 + [2]),
     pressed=st.sampled_from([0, 0, 0, S.BUTTON_ARM, S.BUTTON_DISARM, S.BUTTON_ARM | S.BUTTON_DISARM]),
     policy_error=st.sampled_from([None] * 7 + ["boom"]),
+    highest_pair_in_view=st.sampled_from([0, 3, 12, 15]),
+    frame_error=st.sampled_from([None] * 7 + ["848x480"]),
 )
 
 
 @settings(max_examples=200, deadline=None)
-@given(st.booleans(), st.lists(inputs_strategy, min_size=1, max_size=40))
-def test_never_moves_into_a_hazard_and_never_after_a_stop_without_a_new_b0_press(autostart, sequence):
+@given(st.booleans(), st.lists(inputs_strategy, min_size=1, max_size=40), st.sampled_from([None, 15]))
+def test_never_moves_into_a_hazard_and_never_after_a_stop_without_a_new_b0_press(autostart, sequence, pairs):
+    limits = S.SafetyLimits(track_pairs=pairs)
     state = S.initial_state(autostart)
     may_move = autostart  # an arming event has happened since the last stop
     for inputs in sequence:
-        verdict = S.evaluate(state, inputs)
+        verdict = S.evaluate(state, inputs, limits)
         if inputs.pressed & S.BUTTON_DISARM:
             may_move = False
         elif inputs.pressed & S.BUTTON_ARM:
             may_move = True
         if verdict.move:
             assert may_move
-            assert S.hazard(inputs, verdict.state.cycles_without_pair, S.SafetyLimits()) is None
+            assert S.hazard(inputs, verdict.state, limits) is None
         if verdict.stopped_now:
             assert verdict.state.reason == verdict.stopped_now and not verdict.move
             may_move = False
