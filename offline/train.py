@@ -7,9 +7,9 @@ The loop: every robot of the batch acts (exploring), the simulator steps all of 
 goes into the replay buffer, and the agent takes `gradient_steps_per_transition` gradient steps per
 collected transition. Finished episodes (the simulator resets those robots by itself) become rows of
 DIR/rewards.csv. Every 500 episodes and at the end the run is saved: DIR/checkpoint.pt (see
-offline/agents/__init__.py for the format), DIR/replay.npz (the replay buffer, for --resume),
-DIR/rewards.csv and DIR/rewards.png. --resume continues from DIR's checkpoint with the same settings;
-robots start fresh episodes.
+offline/agents/__init__.py for the format), DIR/policy.pt (the checkpoint without the resume state),
+DIR/replay.npz (the replay buffer, for --resume), DIR/rewards.csv and DIR/rewards.png. --resume
+continues from DIR's checkpoint with the same settings; robots start fresh episodes.
 """
 
 from __future__ import annotations
@@ -98,7 +98,7 @@ def make_training_sims(config, noise: bool, seed: int) -> list:
 # --- checkpoints --------------------------------------------------------------------------------------
 def save_training_state(out: Path, *, algo, preset, noise, seed, config, agent, episode_log, total_env_steps,
                         wall_time_s=0.0, cpu_time_s=0.0):
-    """DIR/checkpoint.pt and DIR/replay.npz, each written to a temporary file first, then renamed."""
+    """DIR/checkpoint.pt, DIR/policy.pt and DIR/replay.npz, each written to a temporary file first."""
     from offline.export import software_version
 
     out = Path(out)
@@ -118,8 +118,11 @@ def save_training_state(out: Path, *, algo, preset, noise, seed, config, agent, 
         "cpu_time_s": round(float(cpu_time_s), 1),  # CPU time of the training process (all threads)
         "software_version": software_version(),
     }
-    torch.save(checkpoint, out / "checkpoint.pt.tmp")
-    os.replace(out / "checkpoint.pt.tmp", out / "checkpoint.pt")
+    # policy.pt: the same without the resume state, small enough to ship beside the ONNX policy.
+    policy_only = {k: v for k, v in checkpoint.items() if k not in ("agent_state", "episode_log")}
+    for name, content in (("checkpoint.pt", checkpoint), ("policy.pt", policy_only)):
+        torch.save(content, out / f"{name}.tmp")
+        os.replace(out / f"{name}.tmp", out / name)
     agent.buffer.save(out / "replay.tmp.npz")
     os.replace(out / "replay.tmp.npz", out / "replay.npz")
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 
 import pytest
+import torch
 
 from offline.agents import load_policy_module, read_checkpoint
 from onboard.cli import main
@@ -30,6 +31,10 @@ def test_tiny_run_writes_rewards_and_a_resumable_checkpoint(algo, tmp_path, caps
     assert checkpoint["episodes"] == len(first) and checkpoint["seed"] == 2
     module, meta = load_policy_module(out / "checkpoint.pt")
     assert meta["algo"] == algo and meta["preset"] == "fast" and meta["config"]["tracks"] == "randomised"
+    slim, slim_meta = load_policy_module(out / "policy.pt")  # the shippable checkpoint: same policy
+    assert slim_meta == meta and "agent_state" not in read_checkpoint(out / "policy.pt")
+    for name, tensor in module.state_dict().items():
+        assert torch.equal(slim.state_dict()[name], tensor)
 
     # a second run into the same directory must be asked to resume, and resuming continues the log
     more = len(first) + 5  # robots end episodes together, so the first run may have overshot 3
