@@ -14,10 +14,10 @@ Camera (CameraModel): a marker is detected when all of these hold -
   - its face turns toward the camera by at most max_facing_deg (angle between the marker's normal and
     the line to the camera);
   - no nearer marker hides it: each marker covers an interval of horizontal and of vertical image
-    slope (its two ends; its bottom and top edges seen from the camera height); a detected-range
-    marker whose rectangle overlaps a nearer one's is hidden. Only markers at most OCCLUDER_SPAN
-    places apart in track order (3 to 4 pairs) are tested against each other: cheap, and on this
-    layout the markers that line up are those of the same side two pairs apart (same height).
+    slope (its two ends; its bottom and top edges seen from the camera height); a marker whose image
+    rectangle overlaps that of a nearer marker in front of the camera is hidden. Only markers at most
+    OCCLUDER_SPAN places apart in track order (3 to 4 pairs) are tested against each other: cheap,
+    and on this layout the markers that line up are those of the same side two pairs apart.
 Then, optionally: Gaussian noise on x and z with a standard deviation proportional to the distance,
 dropout of single detections, and a latency of whole steps (the policy sees older detections; the
 crash check uses the true pose). Every random draw comes from the simulator's seeded generator.
@@ -45,6 +45,7 @@ from functools import lru_cache
 import numpy as np
 
 from offline.track import (
+    CENTERLINE_STEP,
     START_OFFSETS,
     TWO_SEGMENT_SPECS,
     Track,
@@ -128,7 +129,7 @@ class _TrackBank:
             vs = np.append(tr.centerline_s, np.full(kc - nv[i], tr.centerline_s[-1]))
             lo[i] = np.searchsorted(marker_s, vs - WORLD_BEHIND, side="left")
             hi[i] = np.searchsorted(
-                marker_s, vs + _CL_STEP_MAX + camera.max_range + WORLD_AHEAD, side="right"
+                marker_s, vs + CENTERLINE_STEP + camera.max_range + WORLD_AHEAD, side="right"
             )
         self.window = max(int((hi - lo).max()), 1)  # K: candidate markers per robot per step
         self.cand_lo = lo
@@ -142,7 +143,6 @@ class _TrackBank:
         self.cl_a = np.zeros((t, kc, 2))
         self.cl_ab = np.zeros((t, kc, 2))
         self.cl_s = np.zeros((t, kc))
-        self.num_vertices = nv
         self.passed = np.zeros((t, kc), dtype=np.int64)  # pairs passed at each vertex
         self.next_pair_s = np.full((2, t, kc), np.inf)  # the next two pairs' arc lengths after a vertex
         self.num_pairs = np.array([tr.num_pairs for tr in self.tracks])
@@ -173,7 +173,6 @@ class _TrackBank:
 
 START_NAMES = ("L", "C", "R")
 _FAR = 1e4  # units: where padding markers stand
-_CL_STEP_MAX = 0.25  # the centre line's vertex spacing bound (offline/track.py CENTERLINE_STEP)
 # Centre-line pieces searched around a robot's last one each step: pieces are 0.25 units or shorter
 # (whole straights and arcs cut evenly), a step is 0.1 units.
 _TRACK_WINDOW = np.arange(-1, 3)
