@@ -11,9 +11,10 @@ Observation: Box (12,) float32, (x, z) of the 6 markers nearest in z, bounds fro
 Reward: a Python float; terminated / truncated Python bools; info holds Python scalars: finished,
 crashed, lost, progress, deviation, has_pair, theta, episode_steps, episode_reward.
 
-Constructor keywords (both): track (spec, a list of specs for the vector env, or None for two random
-segments per episode), noise (track noise), camera (preset name or CameraModel), start ("random", "L",
-"C", "R"), width, max_steps. reset(options=...) takes the same names (track, noise, camera, start) for
+Constructor keywords (both): track (a spec, a list of specs of which each episode races a random
+one, or None for two random segments per episode), noise (track noise), camera (preset name or
+CameraModel), start ("random", "L", "C", "R"), width, max_steps. reset(options=...) takes the same
+names (track, noise, camera, start) for
 that episode (the vector env: for every robot).
 """
 
@@ -81,6 +82,7 @@ class _SimSettings:
                 width=self.width,
                 max_steps=self.max_steps,
                 autoreset=self.autoreset,
+                track_assignment="random",  # a list of specs: each episode races one of them
             )
         return self._sims[key]
 

@@ -105,3 +105,12 @@ def test_vector_env_over_the_batched_core(env_id):
     assert r.shape == (8,) and info["progress"].shape == (8,) and info["final_obs"].shape == (8, C.OBS_SIZE)
     np.testing.assert_array_equal(info["_progress"], True)
     envs.close()
+
+
+def test_a_list_of_tracks_draws_one_per_episode():
+    env = ArucoTrackEnv(track=["left", "right"])
+    seen = set()
+    for seed in range(20):
+        env.reset(seed=seed)
+        seen.add(env.sim.track_specs[0])
+    assert seen == {"left", "right"}
