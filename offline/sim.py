@@ -322,9 +322,13 @@ class BatchSim:
         Returns (obs (N, 12) float32, reward (N,), terminated (N,), truncated (N,), info).
         """
         w = np.broadcast_to(np.asarray(angular_velocity_rad_s, dtype=np.float64), (self.num_envs,))
-        moving = ~self._done
-        self._move(np.where(moving, w, 0.0), np.where(moving, STEP_UNITS, 0.0))
-        self._steps += moving
+        if self._final is None:  # nobody stands still
+            self._move(w, STEP_UNITS)
+            self._steps += 1
+        else:
+            moving = ~self._done
+            self._move(np.where(moving, w, 0.0), np.where(moving, STEP_UNITS, 0.0))
+            self._steps += moving
         ids, x, z, valid, nearest2 = self._detect(slice(None))
         # (N, K) row-major copies: the state functions sort and reduce along rows, twice as fast so.
         ids, x, z, valid = self._delay(*(np.ascontiguousarray(a) for a in (ids, x, z, valid)))
@@ -431,7 +435,7 @@ class BatchSim:
         self._obs[rows] = build_state(ids, x, z, valid)
 
     # --- motion and the centre line -------------------------------------------------------------
-    def _move(self, w: np.ndarray, v_step: np.ndarray) -> None:
+    def _move(self, w: np.ndarray, v_step) -> None:
         """Unicycle over one step, integrated at the mid-step heading (exact enough at 0.08 rad/step)."""
         pose = self._pose
         mid_yaw = pose[:, 2] + 0.5 * w * STEP_S
