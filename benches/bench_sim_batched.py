@@ -18,28 +18,29 @@ from offline.sim import BatchSim
 from onboard.pursuit import pursuit_angular_velocity
 
 SIZES = (1, 64, 1024, 4096)
-ENV_STEPS, REPEATS = 400_000, 5
+REPEATS, SECONDS = 5, 1.5  # timed runs per figure, and the least time each run takes
 
 
 def time_sim(n: int, policy: str) -> list[float]:
     sim = BatchSim(n, seed=0)
     sim.reset()
     rng = np.random.default_rng(0)
-    steps = max(20, ENV_STEPS // n // REPEATS)
     theta, has_pair = np.zeros(n), np.zeros(n, bool)
     for _ in range(50):  # warm up: episodes at all stages
         _, _, _, _, info = sim.step(pursuit_angular_velocity(theta, has_pair))
         theta, has_pair = info["theta"], info["has_pair"]
     rates = []
     for _ in range(REPEATS):
-        t0 = time.perf_counter()
-        for _ in range(steps):
-            if policy == "random":
-                w = rng.uniform(-0.4, 0.4, n)
-            else:
-                w = pursuit_angular_velocity(theta, has_pair)
-            _, _, _, _, info = sim.step(w)
-            theta, has_pair = info["theta"], info["has_pair"]
+        t0, steps = time.perf_counter(), 0
+        while time.perf_counter() - t0 < SECONDS:
+            for _ in range(10):
+                if policy == "random":
+                    w = rng.uniform(-0.4, 0.4, n)
+                else:
+                    w = pursuit_angular_velocity(theta, has_pair)
+                _, _, _, _, info = sim.step(w)
+                theta, has_pair = info["theta"], info["has_pair"]
+            steps += 10
         rates.append(n * steps / (time.perf_counter() - t0))
     return rates
 
@@ -48,11 +49,12 @@ def time_vector_env(n: int) -> list[float]:
     envs = gym.make_vec("racer/ArucoTrack-v0", num_envs=n)
     envs.reset(seed=0)
     envs.action_space.seed(0)
-    steps, rates = max(20, ENV_STEPS // n // REPEATS), []
+    rates = []
     for _ in range(REPEATS):
-        t0 = time.perf_counter()
-        for _ in range(steps):
+        t0, steps = time.perf_counter(), 0
+        while time.perf_counter() - t0 < SECONDS:
             envs.step(envs.action_space.sample())
+            steps += 1
         rates.append(n * steps / (time.perf_counter() - t0))
     return rates
 

@@ -16,7 +16,7 @@ import offline  # noqa: F401  (registers the environments)
 from onboard.contract import TD3_MAX_ANGULAR_VELOCITY
 from onboard.pursuit import pursuit_angular_velocity
 
-STEPS, REPEATS = 3000, 5
+STEPS, REPEATS = 2000, 5
 
 
 def time_random(env_id: str) -> list[float]:
