@@ -161,9 +161,15 @@ def pair_index(left_id: int, right_id: int) -> int:
     return min((left_id + 1) // 2, right_id // 2)
 
 
-def highest_pair_in_view(detections) -> int:
-    """The highest pair k any detected marker belongs to (ids 2k-1, 2k); 0 when no pair marker is seen."""
-    return max(((int(d.id) + 1) // 2 for d in detections if d.id != C.FINISH_ID), default=0)
+def highest_pair_in_view(detections, pairs: int | None = None) -> int:
+    """The highest pair k with both markers (ids 2k-1, 2k) detected, k <= ``pairs`` when known; else 0.
+
+    The finish rule's input: both markers, and a pair of this track, so that one misread id (ArUco
+    misreads distant markers now and then, e.g. as id 762) cannot pass for the end of the track.
+    """
+    ids = {int(d.id) for d in detections}
+    complete = (right // 2 for right in ids if right > C.FINISH_ID and right % 2 == 0 and right - 1 in ids)
+    return max((k for k in complete if pairs is None or k <= pairs), default=0)
 
 
 class Daemon:
@@ -315,7 +321,7 @@ class Daemon:
             frame_age_s=frame_age,
             camera_lost=bool(self.camera.lost),
             link_alive=bool(self.driver.alive),
-            highest_pair_in_view=highest_pair_in_view(detections),
+            highest_pair_in_view=highest_pair_in_view(detections, self.config.run.pairs),
             frame_error=frame_error,
             bumper=sensors.bumper if sensors else 0,
             cliff=sensors.cliff if sensors else 0,

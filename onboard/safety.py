@@ -27,8 +27,9 @@ reason             condition
 The finish rule. On a closed track (the ovals) the finish marker stands 3 units past the lap's last
 pair, which is just ahead of the start: it is in view from the start pose. So when the track's number
 of pairs is known (``SafetyLimits.track_pairs``), the finish marker counts only once the run has had
-a marker of one of the track's last pairs in view: a pair >= pairs - FINISH_MARGIN_PAIRS (pair k is
-ids 2k-1 and 2k). Before that a visible id 0 is ignored: no stop (the state never contains it). The
+one of the track's last pairs in view (both its markers in one frame, see
+``daemon.highest_pair_in_view``): a pair >= pairs - FINISH_MARGIN_PAIRS (pair k is ids 2k-1 and 2k).
+Before that a visible id 0 is ignored: no stop (the state never contains it). The
 pairs *in view* count, not the daemon's current pair (the lowest visible ids): at the end of a lap
 the next lap's pairs 1 and 2 come into view ahead and become the current pair before the finish
 marker does. Without a pair count (a single segment, an unknown track) the finish counts on sight.
@@ -106,7 +107,7 @@ class SafetyInputs:
     wheel_drop: int = 0
     pressed: int = 0  # buttons pressed since the previous cycle (B0 0x01, B1 0x02, B2 0x04)
     policy_error: str | None = None
-    highest_pair_in_view: int = 0  # highest pair k among the detected markers (ids 2k-1, 2k); 0: none
+    highest_pair_in_view: int = 0  # highest pair k with both markers (ids 2k-1, 2k) detected; 0: none
     frame_error: str | None = None  # the frame could not be used (its size differs from the calibration's)
 
 
