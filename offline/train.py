@@ -26,6 +26,7 @@ import numpy as np
 import torch
 
 from offline.agents import AGENT_CLASSES, ALGORITHMS, PRESETS_BY_ALGO, read_checkpoint
+from offline.track import TWO_SEGMENT_SPECS
 from onboard.errors import ConfigError
 
 CHECKPOINT_EVERY_EPISODES = 500
@@ -63,6 +64,12 @@ RANDOMISED_GROUPS = (
 )
 
 
+def random_chain_specs(rng: np.random.Generator, count: int, segments: int = 6) -> list[str]:
+    """Long tracks of the paper's segments (turns of 0..90 degrees either way, radius 10), like the oval."""
+    return [",".join(str(int(a)) for a in rng.choice(np.arange(-90, 91, 15), size=segments))
+            for _ in range(count)]
+
+
 def make_training_sims(config, noise: bool, seed: int) -> list:
     """The simulators of a run: BatchSims whose robots together are config.num_envs.
 
@@ -71,7 +78,6 @@ def make_training_sims(config, noise: bool, seed: int) -> list:
     positions and angles displaced per episode) everywhere.
     """
     from offline.sim import CAMERA_PRESETS, BatchSim
-    from offline.track import TWO_SEGMENT_SPECS
 
     common = dict(track_noise=noise, max_steps=config.max_steps, autoreset=True)
     if config.tracks == "paper":
@@ -95,9 +101,55 @@ def make_training_sims(config, noise: bool, seed: int) -> list:
     return sims
 
 
+# --- validation (choosing the policy to export) --------------------------------------------------------
+# (name, tracks, camera, detection noise per unit, dropout, width); 48 robots each, starts L / C / R.
+# Tracks unlike the evaluation's tables: their own seed, long chains instead of the oval.
+VALIDATION_GROUPS = (
+    ("long chains", "chains", "paper", 0.0, 0.0, 2.0),
+    ("other geometry", "other", "paper", 0.0, 0.0, 2.0),
+    ("dropout 0.3", "paper", "paper", 0.0, 0.3, 2.0),
+    ("width 1.5", "other", "paper", 0.0, 0.0, 1.5),
+    ("d435, noise 0.05, dropout 0.2", "paper", "d435", 0.05, 0.2, 2.0),
+)
+VALIDATION_ROBOTS = 48
+VALIDATION_SEED = 20_260_000
+VALIDATION_MAX_STEPS = 1500
+
+
+def make_validation_sims(noise: bool) -> list:
+    from offline.sim import CAMERA_PRESETS, BatchSim
+
+    rng = np.random.default_rng(VALIDATION_SEED)
+    sims = []
+    for _, tracks, camera, noise_per_unit, dropout, width in VALIDATION_GROUPS:
+        specs = {"chains": random_chain_specs(rng, VALIDATION_ROBOTS),
+                 "other": random_track_specs(rng, VALIDATION_ROBOTS),
+                 "paper": list(rng.choice(TWO_SEGMENT_SPECS, VALIDATION_ROBOTS))}[tracks]
+        model = replace(CAMERA_PRESETS[camera], noise_per_unit=noise_per_unit, dropout=dropout)
+        sims.append(BatchSim(VALIDATION_ROBOTS, tracks=specs, starts=["L", "C", "R"], track_noise=noise,
+                             camera=model, width=width, max_steps=VALIDATION_MAX_STEPS, autoreset=False))
+    return sims
+
+
+def validate(agent, angular_velocity, sims) -> dict[str, float]:
+    """Finish % of the greedy policy per validation group, and their mean ("score")."""
+    result = {}
+    for (name, *_), sim in zip(VALIDATION_GROUPS, sims, strict=True):
+        obs = sim.reset(seed=VALIDATION_SEED)
+        done = np.zeros(sim.num_envs, dtype=bool)
+        finished = np.zeros(sim.num_envs, dtype=bool)
+        while not done.all():
+            obs, _, terminated, truncated, info = sim.step(angular_velocity(agent.act(obs, explore=False)))
+            finished |= info["finished"]
+            done |= terminated | truncated
+        result[name] = round(100.0 * float(finished.mean()), 2)
+    result["score"] = round(float(np.mean(list(result.values()))), 2)
+    return result
+
+
 # --- checkpoints --------------------------------------------------------------------------------------
 def save_training_state(out: Path, *, algo, preset, noise, seed, config, agent, episode_log, total_env_steps,
-                        wall_time_s=0.0, cpu_time_s=0.0):
+                        wall_time_s=0.0, cpu_time_s=0.0, policy_state=None, selection=None):
     """DIR/checkpoint.pt, DIR/policy.pt and DIR/replay.npz, each written to a temporary file first."""
     from offline.export import software_version
 
@@ -110,7 +162,9 @@ def save_training_state(out: Path, *, algo, preset, noise, seed, config, agent, 
         "seed": int(seed),
         "episodes": len(episode_log),
         "config": asdict(config),
-        "policy_state": agent.policy.state_dict(),
+        # the exported policy: the best validated one (see `selection`), else the current one
+        "policy_state": policy_state if policy_state is not None else agent.policy.state_dict(),
+        "selection": selection or {"rule": "last"},
         "agent_state": agent.state_dict(),
         "episode_log": list(episode_log),
         "total_env_steps": int(total_env_steps),
@@ -175,18 +229,23 @@ def write_rewards(out: Path, episode_log: list[dict]) -> None:
 
 # --- the training loop --------------------------------------------------------------------------------
 def train(algo: str, *, preset: str = "fast", noise: bool = False, episodes: int | None = None,
-          seed: int = 0, out: str | Path, resume: bool = False, progress: bool = True) -> dict:
-    """Train until `episodes` episodes have finished; returns the last checkpoint dict."""
+          seed: int = 0, out: str | Path, resume: bool = False, progress: bool = True,
+          overrides: dict | None = None) -> dict:
+    """Train until `episodes` episodes have finished; returns the last checkpoint dict.
+
+    `overrides` changes hyperparameters of the preset (for ablations; the checkpoint records them).
+    """
     from tqdm import tqdm
 
     out = Path(out)
     config = PRESETS_BY_ALGO[algo][preset]
-    config = replace(config, seed=seed, episodes=episodes or config.episodes)
+    config = replace(config, seed=seed, episodes=episodes or config.episodes, **(overrides or {}))
     torch.set_num_threads(config.torch_threads)
     agent = AGENT_CLASSES[algo](config, seed=seed)
     episode_log: list[dict] = []
     total_env_steps = 0
     wall_before, cpu_before = 0.0, 0.0  # time spent in earlier runs of a resumed training
+    best_state, selection = None, None  # the best validated policy so far
     if resume:
         if not (out / "checkpoint.pt").is_file():
             raise ConfigError(f"--resume: no checkpoint in {out}")
@@ -197,6 +256,8 @@ def train(algo: str, *, preset: str = "fast", noise: bool = False, episodes: int
             raise ConfigError(f"--resume: {out} was trained with other settings: {', '.join(differs)}")
         episode_log, total_env_steps = list(previous["episode_log"]), int(previous["total_env_steps"])
         wall_before, cpu_before = previous.get("wall_time_s", 0.0), previous.get("cpu_time_s", 0.0)
+        if previous.get("selection", {}).get("rule") == "best validation":
+            best_state, selection = previous["policy_state"], previous["selection"]
     elif (out / "checkpoint.pt").exists():
         raise ConfigError(f"{out} already holds a checkpoint: pass --resume to continue it, or another --out")
     out.mkdir(parents=True, exist_ok=True)
@@ -208,12 +269,25 @@ def train(algo: str, *, preset: str = "fast", noise: bool = False, episodes: int
     sizes = [len(o) for o in observations]
     update_credit = 0.0
     next_checkpoint = (len(episode_log) // CHECKPOINT_EVERY_EPISODES + 1) * CHECKPOINT_EVERY_EPISODES
+    validation = make_validation_sims(noise) if config.validate_every > 0 else None
+    next_validation = max(len(episode_log) // config.validate_every + 1, 1) * config.validate_every \
+        if validation else None
+
+    def validate_now():
+        nonlocal best_state, selection
+        result = validate(agent, angular_velocity, validation)
+        history = [*(selection or {}).get("history", []), [len(episode_log), result["score"]]]
+        if selection is None or result["score"] >= selection["validation"]["score"]:
+            best_state = {k: v.clone() for k, v in agent.policy.state_dict().items()}
+            selection = {"rule": "best validation", "episode": len(episode_log), "validation": result}
+        selection["history"] = history
 
     def save():
         save_training_state(out, algo=algo, preset=preset, noise=noise, seed=seed, config=config, agent=agent,
                             episode_log=episode_log, total_env_steps=total_env_steps,
                             wall_time_s=wall_before + time.monotonic() - started,
-                            cpu_time_s=cpu_before + time.process_time() - cpu_started)
+                            cpu_time_s=cpu_before + time.process_time() - cpu_started,
+                            policy_state=best_state, selection=selection)
         write_rewards(out, episode_log)
 
     bar = tqdm(total=config.episodes, initial=min(len(episode_log), config.episodes), unit="ep",
@@ -259,10 +333,15 @@ def train(algo: str, *, preset: str = "fast", noise: bool = False, episodes: int
                 refresh=False,
             )
         bar.refresh()
+        if validation and len(episode_log) >= next_validation and agent.learning(len(episode_log)):
+            validate_now()
+            next_validation += config.validate_every
         if len(episode_log) >= next_checkpoint:
             save()
             next_checkpoint += CHECKPOINT_EVERY_EPISODES
     bar.close()
+    if validation:
+        validate_now()
     save()
     return read_checkpoint(out / "checkpoint.pt")
 
@@ -300,4 +379,7 @@ def run(args: argparse.Namespace) -> int:
           f"last 100 episodes: "
           f"mean reward {np.mean([r['reward'] for r in log]):.1f}, "
           f"finish {100 * np.mean([r['finished'] for r in log]):.0f} %; saved in {args.out}")
+    if checkpoint["selection"]["rule"] == "best validation":
+        chosen = checkpoint["selection"]
+        print(f"exported policy: episode {chosen['episode']}, validation finish % {chosen['validation']}")
     return 0

@@ -40,6 +40,9 @@ class RunConfig:
     centre_penalty: float = 0.0
     bootstrap_on_finish: bool = False  # seeing the finish ends the episode but is not a terminal state
     gradient_steps_per_transition: float = 10.0  # gradient steps per collected environment transition
+    # Every this many episodes the greedy policy drives the validation tracks (offline/train.py
+    # VALIDATION_GROUPS); the exported policy is the one with the best finish rate so far. 0: the last.
+    validate_every: int = 0
     batch_size: int = 64
     gamma: float = 0.99
     buffer_size: int = 50_000

@@ -58,6 +58,7 @@ PRESETS: dict[str, DQNConfig] = {
         episodes=3000,
         num_envs=64,
         tracks="randomised",
+        validate_every=250,
         obs_scaling=True,
         mirror_symmetric=True,
         mirror_augment=True,

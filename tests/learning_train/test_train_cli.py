@@ -8,6 +8,7 @@ import pytest
 import torch
 
 from offline.agents import load_policy_module, read_checkpoint
+from offline.train import VALIDATION_GROUPS
 from onboard.cli import main
 
 
@@ -29,6 +30,11 @@ def test_tiny_run_writes_rewards_and_a_resumable_checkpoint(algo, tmp_path, caps
     assert (out / "rewards.png").stat().st_size > 1000 and (out / "replay.npz").is_file()
     checkpoint = read_checkpoint(out / "checkpoint.pt")
     assert checkpoint["episodes"] == len(first) and checkpoint["seed"] == 2
+    # the exported policy is chosen on the validation tracks (here: the only, final, validation)
+    selection = checkpoint["selection"]
+    assert selection["rule"] == "best validation" and selection["episode"] == len(first)
+    assert set(selection["validation"]) == {name for name, *_ in VALIDATION_GROUPS} | {"score"}
+    assert all(0.0 <= v <= 100.0 for v in selection["validation"].values())
     module, meta = load_policy_module(out / "checkpoint.pt")
     assert meta["algo"] == algo and meta["preset"] == "fast" and meta["config"]["tracks"] == "randomised"
     slim, slim_meta = load_policy_module(out / "policy.pt")  # the shippable checkpoint: same policy
