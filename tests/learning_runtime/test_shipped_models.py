@@ -15,15 +15,19 @@ SHIPPED = {"td3.onnx": ("td3", False), "td3_noise.onnx": ("td3", True), "dqn.onn
 # A short evaluation: a straight, both 90-degree turns and an S-bend, from every start, clean and noisy.
 SHORT_TRACKS = ["0", "-90", "90", "-45,45"]
 
-pytestmark = pytest.mark.skipif(
-    not any((MODELS / name).exists() for name in SHIPPED), reason="models/ holds no trained policies yet"
-)
+
+
+def shipped(name: str) -> Path:
+    path = MODELS / name
+    if not path.exists():
+        pytest.skip(f"models/{name} is not trained yet")
+    return path
 
 
 @pytest.mark.parametrize("name", sorted(SHIPPED))
 def test_shipped_model_speaks_the_contract_it_claims(name):
     algorithm, noise = SHIPPED[name]
-    policy = load_policy(MODELS / name)  # every shipped file is present once any is
+    policy = load_policy(shipped(name))
     meta = policy.contract.metadata
     assert policy.contract.algorithm == algorithm
     assert meta["training_preset"] == "fast"
@@ -36,7 +40,7 @@ def test_shipped_model_speaks_the_contract_it_claims(name):
 
 @pytest.mark.parametrize("name", sorted(SHIPPED))
 def test_shipped_model_finishes_a_short_evaluation(name):
-    result = evaluate(str(MODELS / name), suites=["track"], tracks=SHORT_TRACKS, noise="both", runs=1, seed=0)
+    result = evaluate(str(shipped(name)), suites=["track"], tracks=SHORT_TRACKS, noise="both", runs=1, seed=0)
     groups = result["suites"]["track"]["groups"]
     finished = sum(g["finished"] for g in groups.values())
     episodes = sum(g["episodes"] for g in groups.values())
