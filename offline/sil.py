@@ -51,9 +51,11 @@ from onboard.config import from_dict
 from onboard.errors import ConfigError
 
 CAMERA_FPS = 30.0  # the D435 colour stream
-# Wall-clock bounds of the two hand-overs with the driver's threads (see the module docstring). They
-# are only reached when a fault keeps bytes from arriving; normally each hand-over takes microseconds.
-HANDOVER_TIMEOUT_S = 0.05
+# Wall-clock bound of the two hand-overs with the driver's threads (see the module docstring). It is
+# only reached when a fault keeps bytes from arriving (a corrupted last packet); normally a hand-over
+# takes microseconds, but on a loaded machine the driver's thread may wait long for a core, and giving
+# up early would make the driver see a stale link.
+HANDOVER_TIMEOUT_S = 1.0
 HANDOVER_POLL_S = 0.0002
 # Virtual times closer than this are the same instant: cycle times add up periods in floating point.
 SAME_INSTANT_S = 1e-9
@@ -251,9 +253,13 @@ class World:
             self.emulator.set_bumper(BUMPER_CENTRE)
 
     # hand-overs with the driver's threads
+    def _linked(self) -> bool:
+        """Both ends hold the line (no hand-over while the cable is pulled or the driver reconnects)."""
+        return self.driver is not None and self.driver.connected and self.emulator.connected
+
     def _deliver_commands(self) -> None:
         """Let the emulator read the pty until it holds the driver's last command (bounded wait)."""
-        if self.driver is None or not self.emulator.connected:
+        if not self._linked():
             return
         deadline = time.monotonic() + HANDOVER_TIMEOUT_S
         while True:
@@ -267,7 +273,7 @@ class World:
 
     def _await_feedback(self) -> None:
         """Wait until the driver has parsed the newest feedback packet the emulator wrote (bounded)."""
-        if self.driver is None or not self.emulator.connected:
+        if not self._linked():
             return
         # The emulator stamps each packet with its emulated time in ms (16 bits, wrapping).
         packets = math.floor((self.emulator.time_s + SAME_INSTANT_S) / EMULATOR_FEEDBACK_PERIOD_S)
