@@ -85,7 +85,8 @@ def run(args: argparse.Namespace) -> int:
                 )
                 track_results.append(result)
                 print(sil.describe(result), flush=True)
-        plot = plot_paths(track_results[0].track, track_results, out / f"path-{_safe(spec)}.png")
+        title = f"{Path(args.policy).stem} on {spec} (software in the loop)"
+        plot = plot_paths(track_results[0].track, track_results, out / f"path-{_safe(spec)}.png", title=title)
         print(f"path plot: {plot}")
         results.extend(track_results)
     summary = out / "sil-summary.json"
