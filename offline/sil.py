@@ -11,7 +11,8 @@ the world of this module:
 - :class:`VirtualClock`, the daemon's clock: ``sleep_until(t)`` advances the world to ``t`` instead of
   waiting (or, with ``realtime``, also waits for the wall clock), so a lap runs many times faster than
   real time and, cycle for cycle, the same every time;
-- the crash rule of the simulator: when the true distance from the robot to any marker is <=
+- the simulator's world window and crash rule: the robot meets only the stretch of track the
+  simulator would show it, and when the true distance from the robot to one of those markers is <=
   CRASH_DISTANCE_UNITS, the world presses the emulator's bumper, the daemon stops on its own bumper
   logic, and the run counts as crashed.
 
@@ -25,8 +26,10 @@ world hands over at two points so that nothing depends on thread timing:
    daemon's next cycle reads it: the world waits until the driver's newest basic sensor record is
    the emulator's newest packet.
 
-Both waits are bounded (a pulled link or a corrupted packet simply times out), and the driver runs on
-the virtual clock, so its link and command timeouts count virtual seconds.
+Both waits are bounded (a corrupted packet simply times out; a pulled link skips them), and the driver
+runs on the virtual clock, so its link and command timeouts count virtual seconds.
+
+:class:`SilSession` wires one run together (``racer sil`` and ``racer demo`` use :func:`run_once`).
 """
 
 from __future__ import annotations
