@@ -7,7 +7,7 @@ import pytest
 import torch
 from torch import nn
 
-from offline.evaluate import evaluate, markdown
+from offline.evaluate import STRESS, evaluate, markdown
 from offline.export import export_module
 from onboard import contract as C
 from onboard.cli import main as racer
@@ -81,3 +81,36 @@ def test_racer_evaluate_refuses_bad_options_in_one_line(argv, message, capsys):
     assert len(err.splitlines()) == 1
     assert err.startswith("racer evaluate: error:")
     assert re.search(message, err)
+
+
+def test_segments_suite_runs_the_169_tracks_and_splits_them_by_turn_direction():
+    result = evaluate("pursuit", suites=["segments"], tracks=[], noise="off", seed=0)
+    groups = result["suites"]["segments"]["groups"]
+    assert groups["no-noise track"]["episodes"] == 169
+    left, right = groups["no-noise track, turning left"], groups["no-noise track, turning right"]
+    assert left["episodes"] == right["episodes"] == 78  # 169 minus the 13 whose angles cancel, halved
+    assert left["mean_steps"] == pytest.approx(right["mean_steps"], rel=0.02)  # mirror images
+
+
+def test_oval_suite_counts_finishes_per_direction_and_start():
+    result = evaluate("pursuit", suites=["oval"], tracks=[], noise="off", runs=1, seed=0)
+    groups = result["suites"]["oval"]["groups"]
+    assert set(groups) == {"no-noise track, CW", "no-noise track, ACW", "no-noise track, total"}
+    assert groups["no-noise track, total"]["episodes"] == 6
+    for direction in ("CW", "ACW"):
+        g = groups[f"no-noise track, {direction}"]
+        assert set(g["finishes_per_start"]) == {"L", "C", "R"}
+        assert sum(g["finishes_per_start"].values()) == g["finished"]
+        assert g["mean_steps"] > 900  # 90 pairs at 0.1 units per step
+
+
+def test_stress_suite_finds_where_the_baseline_breaks():
+    result = evaluate("pursuit", suites=["stress"], tracks=[], noise="off", runs=1, seed=0)
+    groups = result["suites"]["stress"]["groups"]
+    assert len(groups) == len(STRESS) == 10
+    tight = groups["no-noise track, tight S-bends, inner radius 4"]
+    assert tight["episodes"] == 12 and tight["finish_pct"] < 100.0
+    assert groups["no-noise track, segments, width 1.5"]["condition"] == "camera paper, width 1.5"
+    noisy = groups["no-noise track, segments, detection noise 0.1"]
+    clean = groups["no-noise track, segments, d435 camera"]
+    assert noisy["jitter"] > clean["jitter"]  # noisy detections make the steering change more
