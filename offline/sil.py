@@ -446,8 +446,7 @@ class SilSession:
         from kobuki.driver import KobukiDriver
         from kobuki.emulator import KobukiEmulator
         from onboard.daemon import Daemon
-        from onboard.daemon_cli import policy_marker_size_m
-        from onboard.detect import MarkerDetector
+        from onboard.daemon_cli import build_detector
         from onboard.policy import load_policy
 
         policy = load_policy(self.policy_source)
@@ -466,9 +465,9 @@ class SilSession:
             # cycles (1/5 s) then line up the same way in every run, however long opening took.
             self.clock.sleep_until(math.floor(self.clock.now()) + 1.0)
             self.t_start = self.clock.now()
-            # As `racer onboard` builds it: the printed marker size follows the track unit.
-            detector = MarkerDetector(self.intrinsics, dictionary=self.config.camera.dictionary,
-                                      marker_size_m=policy_marker_size_m(unit), unit_length_m=unit)
+            # Exactly as `racer onboard` builds it: the printed marker size follows the track unit, and
+            # ids beyond the track's last (run.pairs above) are dropped as misreads.
+            detector = build_detector(self.config, self.intrinsics, unit)
             self.daemon = Daemon(self.config, camera=self.camera, detector=detector, policy=policy,
                                  driver=self.driver, clock=self.clock, log_dir=self.log_dir)
         except BaseException:

@@ -178,3 +178,13 @@ def test_the_oval_start_shows_neither_the_finish_nor_the_end_of_the_lap(tmp_path
         ids = {d.id for d in MarkerDetector(CAMERAS["d435"]).detect(frame.image)}
         assert ids and max(ids) < 30 and 0 not in ids
         assert frame.t == 0.0 and camera.latest() is frame  # one render per tick
+
+
+def test_the_session_detector_is_the_onboard_one_and_drops_ids_beyond_the_track(tmp_path):
+    with session(tmp_path, spec=SHORT) as s:
+        assert s.config.run.pairs == 8
+        detector = s.daemon.detector
+        assert detector.max_id == 16
+        frame = s.camera.latest()
+        ids = {d.id for d in detector.detect(frame.image)}
+        assert ids and max(ids) <= 16
