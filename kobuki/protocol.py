@@ -16,7 +16,9 @@ directions reuse some ids, so each has its own table).
 
 from __future__ import annotations
 
+import functools
 import math
+import operator
 import struct
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field, fields
@@ -86,12 +88,12 @@ class Record:
     @classmethod
     def from_data(cls, data: bytes):
         try:
-            return cls(*struct.unpack(cls.FORMAT, data))
+            return cls(*_packer(cls).unpack(data))
         except struct.error as exc:
             raise ValueError(f"{cls.NAME}: {len(data)} data bytes do not fit {cls.FORMAT}") from exc
 
     def to_data(self) -> bytes:
-        return struct.pack(self.FORMAT, *(getattr(self, f.name) for f in fields(self)))
+        return _packer(type(self)).pack(*_field_values(type(self))(self))
 
     def to_subpayload(self) -> bytes:
         data = self.to_data()
@@ -104,6 +106,21 @@ class Record:
             if isinstance(getattr(type(self), name, None), property):
                 out[name] = _jsonable(getattr(self, name))
         return out
+
+
+# Per record class, built on first use: dataclasses.fields() and struct format parsing cost about as much
+# as the packing itself, and the emulator encodes a few hundred records per second of emulated time.
+@functools.cache
+def _packer(cls: type[Record]) -> struct.Struct:
+    return struct.Struct(cls.FORMAT)
+
+
+@functools.cache
+def _field_values(cls: type[Record]):
+    """A function record -> tuple of its field values, in declaration order."""
+    names = [f.name for f in fields(cls)]
+    getter = operator.attrgetter(*names)
+    return getter if len(names) > 1 else lambda record: (getter(record),)
 
 
 def _jsonable(value):
