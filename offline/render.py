@@ -170,19 +170,18 @@ class MarkerRenderer:
 
     # --- drawing ----------------------------------------------------------------------------------
     def _draw_marker(
-        self, grey: np.ndarray, marker_id: int, corners_px: np.ndarray, box, factor: int
+        self, grey: np.ndarray, marker_id: int, corners_px: np.ndarray, box, factor: int, edge_px: float
     ) -> None:
         """Warp one marker's texture into ``grey`` within ``box`` (x0, y0, x1, y1) px.
 
-        corners_px (4, 2) are the black square's TL TR BR BL. A camera pixel integrates light over its
-        area and corner detectors are tuned for that, so the box is warped at ``factor`` times the
-        resolution and area-averaged down: edges land within a few hundredths of a pixel of the
-        projected geometry.
+        corners_px (4, 2) are the black square's TL TR BR BL, edge_px its shortest side. A camera pixel
+        integrates light over its area and corner detectors are tuned for that, so the box is warped at
+        ``factor`` times the resolution and area-averaged down: edges land within a few hundredths of a
+        pixel of the projected geometry.
         """
         x0, y0, x1, y1 = box
-        fine = corners_px * factor
         # Magnify the texture, never minify it: bilinear magnification keeps each edge where it belongs.
-        edge = float(np.min(np.hypot(*(fine - fine[[3, 0, 1, 2]]).T)))
+        edge = edge_px * factor
         cell_px = next((c for c in reversed(_CELL_LEVELS) if c * self._cells <= edge), _CELL_LEVELS[0])
         texture, margin = self._texture(marker_id, cell_px)
         # Pixel i covers [i - 0.5, i + 0.5] (texture and image alike): the black square spans
@@ -203,11 +202,16 @@ class MarkerRenderer:
         if factor > 1:
             patch = cv2.resize(patch, (x1 - x0, y1 - y0), interpolation=cv2.INTER_AREA)
         # Outside the texture both channels fall to 0 together: channel 0 is grey premultiplied by coverage.
+        # region * (255 - coverage) / 255 rounded (never a tie: 255 is odd), plus grey, saturated at 255.
         region = grey[y0:y1, x0:x1]
-        uncovered = 255 - patch[:, :, 1].astype(np.uint16)
-        region[:] = ((region * uncovered + 127) // 255 + patch[:, :, 0]).clip(0, 255)
+        premultiplied, coverage = cv2.split(patch)
+        cv2.add(cv2.multiply(region, cv2.bitwise_not(coverage), scale=1 / 255), premultiplied, dst=region)
 
-    def render(
+    def render(self, pose, **effects) -> np.ndarray:
+        """The camera image (H, W, 3) BGR uint8 from robot pose (x, y, yaw): :meth:`render_grey` in colour."""
+        return cv2.cvtColor(self.render_grey(pose, **effects), cv2.COLOR_GRAY2BGR)
+
+    def render_grey(
         self,
         pose,
         *,
@@ -219,7 +223,7 @@ class MarkerRenderer:
         occluders: Sequence[tuple[float, float, float, float]] = (),
         seed: int | None = None,
     ) -> np.ndarray:
-        """The camera image (H, W, 3) BGR uint8 from robot pose (x, y, yaw) world units/rad.
+        """The camera image (H, W) grey uint8 from robot pose (x, y, yaw) world units/rad.
 
         motion_blur_px: length of a linear blur (0 = none) along motion_blur_angle_deg (0 = horizontal,
         as a turning robot smears); noise_std: Gaussian noise, grey levels; brightness (added, grey
@@ -243,7 +247,8 @@ class MarkerRenderer:
         drawn = np.flatnonzero(in_front & ahead)
         drawn = drawn[np.argsort(-centres[drawn, 2], kind="stable")]  # painter's order: far to near
         corners_px = self._project(corners[drawn])  # (V, 4, 2)
-        edges = np.hypot(*np.moveaxis(corners_px - corners_px[:, [3, 0, 1, 2]], -1, 0))  # (V, 4)
+        edges = np.hypot(*np.moveaxis(corners_px - corners_px[:, [3, 0, 1, 2]], -1, 0))  # (V, 4) px
+        shortest = edges.min(axis=1)
         reach = edges.max(axis=1) * (self.pad_size_units / self.marker_size_units - 1.0) + 2.0
         h, w = grey.shape
         lo = np.maximum(np.floor(corners_px.min(axis=1) - reach[:, None]), 0).astype(int)
@@ -254,7 +259,7 @@ class MarkerRenderer:
                 continue  # outside the image
             marker_id = int(self.markers.ids[j]) if facing[j] > 0 else -1  # -1: the board's back
             box = (int(lo[v, 0]), int(lo[v, 1]), int(hi[v, 0]), int(hi[v, 1]))
-            self._draw_marker(grey, marker_id, corners_px[v], box, int(factors[v]))
+            self._draw_marker(grey, marker_id, corners_px[v], box, int(factors[v]), float(shortest[v]))
         for x0, y0, x1, y1 in occluders:
             cv2.rectangle(grey, (int(x0), int(y0)), (int(x1), int(y1)), 40, thickness=-1)
         if contrast != 1.0 or brightness != 0.0:
@@ -265,7 +270,7 @@ class MarkerRenderer:
             rng = np.random.default_rng(seed)
             noisy = grey + rng.standard_normal(grey.shape, dtype=np.float32) * np.float32(noise_std)
             grey = np.clip(noisy, 0, 255).astype(np.uint8)
-        return cv2.cvtColor(grey, cv2.COLOR_GRAY2BGR)
+        return grey
 
 
 def _line_kernel(length_px: float, angle_deg: float) -> np.ndarray:

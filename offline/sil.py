@@ -300,7 +300,9 @@ class SimCamera(FrameSource):
     recorded at that tick, with the markers that exist for the robot then (World.window); their
     timestamps are the tick times on the virtual clock. Faults for the drills: ``covered`` (a hand over
     the lens: a dark frame without markers) and ``frozen`` (the source keeps handing out the last
-    frame it had, with its old timestamp, as a hung camera driver does).
+    frame it had, with its old timestamp, as a hung camera driver does). A frame's BGR image is its grey
+    render seen as three channels of one plane (a read-only view, no copy), which the detector reads
+    without a colour conversion.
     """
 
     def __init__(self, world: World, intrinsics: Intrinsics, **effects):
@@ -322,12 +324,12 @@ class SimCamera(FrameSource):
         if self.frozen or (self._frame is not None and self._frame.seq == tick):
             return self._frame
         if self.covered:
-            image = np.full((self.intrinsics.height, self.intrinsics.width, 3), 20, dtype=np.uint8)
+            grey = np.full((self.intrinsics.height, self.intrinsics.width), 20, dtype=np.uint8)
         else:
             self._use_window(self.world.window())
-            image = self._renderer.render(self.world.tick_pose, **self.effects)
+            grey = self._renderer.render_grey(self.world.tick_pose, **self.effects)
         self.rendered += 1
-        self._frame = Frame(image, tick / CAMERA_FPS, tick)
+        self._frame = Frame(np.broadcast_to(grey[:, :, None], (*grey.shape, 3)), tick / CAMERA_FPS, tick)
         return self._frame
 
     def _use_window(self, window: slice) -> None:

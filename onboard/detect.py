@@ -194,6 +194,8 @@ class MarkerDetector:
             )
         if image.ndim == 2:
             grey = image
+        elif image.strides[2] == 0:  # one grey plane seen as BGR (the sim camera's frames): exact, free
+            grey = image[:, :, 0]
         else:
             grey = cv2.cvtColor(image, cv2.COLOR_BGRA2GRAY if image.shape[2] == 4 else cv2.COLOR_BGR2GRAY)
         corners, ids, _ = self._detector.detectMarkers(grey)

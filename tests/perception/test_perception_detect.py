@@ -220,3 +220,17 @@ def test_ids_beyond_max_id_are_dropped(render_markers):
     image, _ = render_markers(scene)
     assert sorted(d.id for d in MarkerDetector(D435_640X480).detect(image)) == [5, 432]
     assert [d.id for d in MarkerDetector(D435_640X480, max_id=180).detect(image)] == [5]
+
+
+def test_a_grey_plane_seen_as_bgr_detects_as_the_grey_and_the_colour_image(render_markers):
+    scene = Markers(
+        np.array([5, 8]), np.array([[1.5, 0.3], [2.5, -0.4]]), np.array([math.pi] * 2), np.array([0.3, 0.1])
+    )
+    image, renderer = render_markers(scene, effects={"noise_std": 2.0, "seed": 3})
+    grey = renderer.render_grey((0.0, 0.0, 0.0), noise_std=2.0, seed=3)
+    assert np.array_equal(image, cv2.cvtColor(grey, cv2.COLOR_GRAY2BGR))
+    view = np.broadcast_to(grey[:, :, None], image.shape)  # the sim camera's frames, no copy
+    detector = MarkerDetector(D435_640X480)
+    expected = detector.detect(image)
+    assert sorted(d.id for d in expected) == [5, 8]
+    assert detector.detect(view) == expected == detector.detect(grey)
