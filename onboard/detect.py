@@ -65,6 +65,10 @@ def marker_object_points(size: float) -> np.ndarray:
     return np.array([[-h, h, 0.0], [h, h, 0.0], [h, -h, 0.0], [-h, -h, 0.0]], dtype=np.float64)
 
 
+_NEXT = [1, 2, 3, 0]  # corner or side i + 1 of TL TR BR BL
+_PREVIOUS = [3, 0, 1, 2]
+
+
 def refine_corners_on_edges(
     grey: np.ndarray, corners: np.ndarray, cells: int, *, samples: int = 8, reach_cells=(0.8, 0.45)
 ) -> np.ndarray:
@@ -85,12 +89,12 @@ def refine_corners_on_edges(
     corners = np.asarray(corners, dtype=np.float64).reshape(-1, 4, 2)
     refined = corners.copy()
     grey = grey.astype(np.float32)
-    cell_px = np.linalg.norm(np.roll(corners, -1, axis=1) - corners, axis=2).min(axis=1) / cells
+    cell_px = np.linalg.norm(corners[:, _NEXT] - corners, axis=2).min(axis=1) / cells
     max_shift = np.maximum(2.0, 0.75 * cell_px)
     along = np.linspace(0.2, 0.8, samples)  # stay clear of the corners themselves
     across = np.linspace(-1.0, 1.0, 17)  # profile positions, in units of the search half-width
     for reach in reach_cells:
-        start, side = refined, np.roll(refined, -1, axis=1) - refined  # side i runs corner i -> i + 1
+        start, side = refined, refined[:, _NEXT] - refined  # side i runs corner i -> i + 1
         length = np.linalg.norm(side, axis=2)
         unit = side / np.maximum(length, 1e-9)[..., None]
         # TL TR BR BL run clockwise on screen (y down), so (u_y, -u_x) points out of the marker.
@@ -125,17 +129,20 @@ def refine_corners_on_edges(
         count = w.sum(axis=-1)
         mean = (edge * w[..., None]).sum(axis=2) / np.maximum(count, 1)[..., None]  # (K, 4, 2)
         d = (edge - mean[:, :, None, :]) * w[..., None]
-        scatter = np.einsum("ksi,ksj->kij", d.reshape(-1, samples, 2), d.reshape(-1, samples, 2))
-        _, vectors = np.linalg.eigh(scatter)
-        direction = vectors[:, :, 1].reshape(-1, 4, 2)
-        normal = np.stack([direction[..., 1], -direction[..., 0]], axis=-1)
+        # The scatter matrix [[sxx, sxy], [sxy, syy]]'s major axis, in closed form.
+        dx, dy = d[..., 0], d[..., 1]
+        sxx, syy, sxy = (dx * dx).sum(axis=-1), (dy * dy).sum(axis=-1), (dx * dy).sum(axis=-1)
+        angle = 0.5 * np.arctan2(2.0 * sxy, sxx - syy)  # (K, 4)
+        normal = np.stack([np.sin(angle), -np.cos(angle)], axis=-1)  # the direction turned by -90 deg
         offset = (normal * mean).sum(axis=-1)  # side line: normal . p = offset
-        # Corner i is where side i - 1 meets side i.
-        system = np.stack([np.roll(normal, 1, axis=1), normal], axis=-2)  # (K, 4, 2, 2)
-        rhs = np.stack([np.roll(offset, 1, axis=1), offset], axis=-1)[..., None]
-        solvable = np.abs(np.linalg.det(system)) > 1e-3
-        safe = np.where(solvable[..., None, None], system, np.eye(2))
-        candidate = np.linalg.solve(safe, rhs)[..., 0]
+        # Corner i is where side i - 1 meets side i: [n_prev; n] p = [o_prev; o] by Cramer's rule.
+        n_prev, o_prev = normal[:, _PREVIOUS], offset[:, _PREVIOUS]
+        det = n_prev[..., 0] * normal[..., 1] - n_prev[..., 1] * normal[..., 0]
+        solvable = np.abs(det) > 1e-3
+        det = np.where(solvable, det, 1.0)
+        corner_x = o_prev * normal[..., 1] - n_prev[..., 1] * offset
+        corner_y = n_prev[..., 0] * offset - o_prev * normal[..., 0]
+        candidate = np.stack([corner_x, corner_y], axis=-1) / det[..., None]
         ok = (
             np.all(count >= 4, axis=1)
             & np.all(solvable, axis=1)
