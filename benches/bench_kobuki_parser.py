@@ -16,6 +16,15 @@ from kobuki.emulator import KobukiEmulator
 PACKETS = 20000
 
 
+def encode_us(packets: int) -> float:
+    """The emulator's cost of one feedback packet (build 7 records, encode, frame), us."""
+    emulator = KobukiEmulator(stepped=True)
+    start = time.perf_counter()
+    for _ in range(packets):
+        emulator.feedback_packet()
+    return (time.perf_counter() - start) / packets * 1e6
+
+
 def base_stream(packets: int) -> list[bytes]:
     """Packets exactly as the emulator streams them (2 or 3 raw gyro samples each)."""
     emulator = KobukiEmulator(stepped=True)
@@ -76,6 +85,7 @@ def main() -> None:
         p.decode_feedback(payload)
     decode_us = (time.perf_counter() - start) / len(payloads) * 1e6
     print(f"decode_feedback: {decode_us:.1f} us/packet (7 sub-payloads into typed records)")
+    print(f"feedback_packet (emulator: 7 records built, encoded, framed): {encode_us(PACKETS):.1f} us/packet")
     parse_us = len(clean) / PACKETS / parse_rate(clean, 4096)[0]
     print(
         f"parse + decode: {parse_us + decode_us:.1f} us/packet; the base's 50 Hz stream costs "
