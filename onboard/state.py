@@ -35,7 +35,7 @@ def build_state(ids: np.ndarray, x: np.ndarray, z: np.ndarray, valid: np.ndarray
     excluded; missing slots are (PAD_X, PAD_Z); values clipped to the observation bounds. Sorting and
     gathering use one index array, so each (x, z) stays the pose of one and the same marker.
     """
-    ids, x, z, valid = (np.asarray(a) for a in (ids, x, z, valid))
+    ids, x, z, valid = np.asarray(ids), np.asarray(x), np.asarray(z), np.asarray(valid)
     n, k = ids.shape
     if k < C.MARKER_COUNT:  # too few slots at all: widen with empty ones
         extra = C.MARKER_COUNT - k
@@ -43,14 +43,20 @@ def build_state(ids: np.ndarray, x: np.ndarray, z: np.ndarray, valid: np.ndarray
         x, z = (np.pad(a, ((0, 0), (0, extra))) for a in (x, z))
         valid = np.pad(valid, ((0, 0), (0, extra)), constant_values=False)
     usable = valid & (ids != C.FINISH_ID) & np.isfinite(x) & np.isfinite(z)
-    order = np.argsort(np.where(usable, z, np.inf), axis=1, kind="stable")[:, : C.MARKER_COUNT]
-    take_ok = np.take_along_axis(usable, order, axis=1)
-    take_x = np.clip(np.take_along_axis(x, order, axis=1), -C.OBS_X_LIMIT, C.OBS_X_LIMIT)
-    take_z = np.clip(np.take_along_axis(z, order, axis=1), 0.0, C.OBS_Z_LIMIT)
+    # Sort key: z where usable, else inf; after gathering, a finite key is a usable marker's z.
+    near = np.where(usable, z, np.inf)
+    order = np.argsort(near, axis=1, kind="stable")[:, : C.MARKER_COUNT]
+    take_z = np.take_along_axis(near, order, axis=1)
+    take_ok = take_z != np.inf
+    take_x = np.take_along_axis(x, order, axis=1)
     state = np.empty((n, C.MARKER_COUNT, 2), dtype=np.float32)
-    state[:, :, 0] = np.where(take_ok, take_x, C.PAD_X)
-    state[:, :, 1] = np.where(take_ok, take_z, C.PAD_Z)
+    # Clipping as min(max(.)): the same as np.clip on the finite values kept, without its overhead.
+    state[:, :, 0] = np.where(take_ok, np.minimum(np.maximum(take_x, -C.OBS_X_LIMIT), C.OBS_X_LIMIT), C.PAD_X)
+    state[:, :, 1] = np.where(take_ok, np.minimum(np.maximum(take_z, 0.0), C.OBS_Z_LIMIT), C.PAD_Z)
     return state.reshape(n, C.OBS_SIZE)
+
+
+_NO_ID = np.iinfo(np.int64).max  # the key of a slot that holds no usable marker of a side
 
 
 def find_pair(ids: np.ndarray, x: np.ndarray, z: np.ndarray, valid: np.ndarray):
@@ -60,22 +66,22 @@ def find_pair(ids: np.ndarray, x: np.ndarray, z: np.ndarray, valid: np.ndarray):
     theta = atan2(mid_x, mid_z) is the heading error to the pair's midpoint: positive when the
     midpoint lies to the right. Ids are -1 and the rest 0 where a side is missing.
     """
-    ids, x, z, valid = (np.asarray(a) for a in (ids, x, z, valid))
+    ids, x, z, valid = np.asarray(ids), np.asarray(x), np.asarray(z), np.asarray(valid)
     usable = valid & (ids > C.FINISH_ID) & np.isfinite(x) & np.isfinite(z)
-    big = np.iinfo(np.int64).max
-    odd_key = np.where(usable & (ids % 2 == 1), ids, big)
-    even_key = np.where(usable & (ids % 2 == 0), ids, big)
+    odd = (ids & 1) != 0
+    odd_key = np.where(usable & odd, ids, _NO_ID)
+    even_key = np.where(usable & ~odd, ids, _NO_ID)
+    rows = np.arange(ids.shape[0])
     li = np.argmin(odd_key, axis=1)
     ri = np.argmin(even_key, axis=1)
-    rows = np.arange(ids.shape[0])
-    has_left = odd_key[rows, li] != big
-    has_right = even_key[rows, ri] != big
+    left_key, right_key = odd_key[rows, li], even_key[rows, ri]
+    has_left, has_right = left_key != _NO_ID, right_key != _NO_ID
     has_pair = has_left & has_right
     mid_x = np.where(has_pair, 0.5 * (x[rows, li] + x[rows, ri]), 0.0)
     mid_z = np.where(has_pair, 0.5 * (z[rows, li] + z[rows, ri]), 0.0)
     theta = np.where(has_pair, np.arctan2(mid_x, mid_z), 0.0)
-    left_id = np.where(has_left, ids[rows, li], -1)
-    right_id = np.where(has_right, ids[rows, ri], -1)
+    left_id = np.where(has_left, left_key, -1)
+    right_id = np.where(has_right, right_key, -1)
     return has_pair, mid_x, mid_z, theta, left_id, right_id
 
 
