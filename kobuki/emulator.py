@@ -260,12 +260,17 @@ class KobukiEmulator:
         with self._lock:
             self._read_commands()
             end_s = self._time_s + max(0.0, dt_s)
+            packets = []
             while (self._packets_emitted + 1) * FEEDBACK_PERIOD_S <= end_s + _TIME_EPSILON_S:
                 due_s = (self._packets_emitted + 1) * FEEDBACK_PERIOD_S
                 self._integrate(due_s - self._time_s)
                 self._packets_emitted += 1
-                self._emit_feedback()
+                packets.append(self._next_feedback())
             self._integrate(end_s - self._time_s)
+            # The packets of one step in one write: a stepped run's reader wakes once per step, not per
+            # packet (the bytes on the line are the same).
+            if packets:
+                self._write(b"".join(packets))
 
     def _run_real_time(self) -> None:
         last = self._clock()
@@ -368,12 +373,13 @@ class KobukiEmulator:
         if records:
             self._write(p.encode(*records))
 
-    def _emit_feedback(self) -> None:
+    def _next_feedback(self) -> bytes:
+        """The next stream packet as sent: with a broken checksum while corrupt_next(n) is pending."""
         packet = self.feedback_packet()
         if self._corrupt_remaining > 0:
             self._corrupt_remaining -= 1
             packet = packet[:-1] + bytes((packet[-1] ^ 0xFF,))
-        self._write(packet)
+        return packet
 
     def feedback_packet(self) -> bytes:
         """The 50 Hz stream packet for the present state (advances the raw gyro's frame and phase)."""
