@@ -16,6 +16,8 @@ from torch import nn
 
 from onboard import contract as C
 
+VALIDATE_EVERY_EPISODES = 250  # the fast presets' validation interval (and `racer train --select validation`)
+
 
 @dataclass
 class RunConfig:

@@ -20,6 +20,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from offline.agents.common import (
+    VALIDATE_EVERY_EPISODES,
     ObservationScaler,
     ReplayBuffer,
     RunConfig,
@@ -61,7 +62,7 @@ PRESETS: dict[str, TD3Config] = {
         episodes=3000,
         num_envs=64,
         tracks="randomised",
-        validate_every=250,
+        validate_every=VALIDATE_EVERY_EPISODES,
         obs_scaling=True,
         mirror_symmetric=True,
         mirror_augment=True,

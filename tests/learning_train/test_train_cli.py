@@ -55,7 +55,9 @@ def test_tiny_run_writes_rewards_and_a_resumable_checkpoint(algo, tmp_path, caps
 
 def test_resume_refuses_other_settings_and_missing_checkpoints(tmp_path, capsys):
     out = tmp_path / "run"
-    assert main(["train", "--algo", "td3", "--episodes", "1", "--out", str(out)]) == 0
+    assert main(["train", "--algo", "td3", "--episodes", "1", "--select", "last", "--out", str(out)]) == 0
+    checkpoint = read_checkpoint(out / "checkpoint.pt")
+    assert checkpoint["selection"] == {"rule": "last"} and checkpoint["config"]["validate_every"] == 0
     capsys.readouterr()
     assert main(["train", "--algo", "td3", "--noise", "--episodes", "2", "--out", str(out), "--resume"]) == 2
     err = capsys.readouterr().err.strip()
