@@ -99,7 +99,7 @@ def refine_corners_on_edges(
         unit = side / np.maximum(length, 1e-9)[..., None]
         # TL TR BR BL run clockwise on screen (y down), so (u_y, -u_x) points out of the marker.
         outward = np.stack([unit[..., 1], -unit[..., 0]], axis=-1)
-        half = np.clip(reach * length / cells, 0.75, 6.0)  # (K, 4) px
+        half = np.minimum(np.maximum(reach * length / cells, 0.75), 6.0)  # (K, 4) px, clipped
         base = start[:, :, None, :] + along[None, None, :, None] * side[:, :, None, :]  # (K, 4, S, 2)
         offsets = across[None, None, :] * half[..., None]  # (K, 4, T)
         points = base[:, :, :, None, :] + offsets[:, :, None, :, None] * outward[:, :, None, None, :]
@@ -144,10 +144,10 @@ def refine_corners_on_edges(
         corner_y = n_prev[..., 0] * offset - o_prev * normal[..., 0]
         candidate = np.stack([corner_x, corner_y], axis=-1) / det[..., None]
         ok = (
-            np.all(count >= 4, axis=1)
-            & np.all(solvable, axis=1)
-            & np.all(np.isfinite(candidate), axis=(1, 2))
-            & (np.max(np.linalg.norm(candidate - corners, axis=2), axis=1) < max_shift)
+            (count >= 4).all(axis=1)
+            & solvable.all(axis=1)
+            & np.isfinite(candidate).all(axis=(1, 2))
+            & (np.linalg.norm(candidate - corners, axis=2).max(axis=1) < max_shift)
         )
         refined = np.where(ok[:, None, None], candidate, refined)
     return refined
@@ -230,7 +230,7 @@ class MarkerDetector:
                 ok, rvec, tvec = cv2.solvePnP(self._object_points, corners, self._k, self._dist, flags=method)
             except cv2.error:
                 continue
-            if not ok or not (np.all(np.isfinite(rvec)) and np.all(np.isfinite(tvec))):
+            if not ok or not (np.isfinite(rvec).all() and np.isfinite(tvec).all()):
                 continue
             tvec = tvec.reshape(3)
             if tvec[2] <= 0:  # behind the camera
@@ -239,7 +239,8 @@ class MarkerDetector:
             if rotation[2, 2] >= 0:  # the printed face would look away from the camera
                 continue
             projected, _ = cv2.projectPoints(self._object_points, rvec, tvec, self._k, self._dist)
-            error = float(np.sqrt(np.mean(np.sum((projected.reshape(4, 2) - corners.reshape(4, 2)) ** 2, 1))))
+            squared = ((projected.reshape(4, 2) - corners.reshape(4, 2)) ** 2).sum(axis=1)  # per corner, px^2
+            error = math.sqrt(float(squared.sum()) / 4)  # RMS over the 4 corners
             if math.isfinite(error) and error <= self.max_reproj_px:
                 return tvec, error
         return None
