@@ -11,8 +11,9 @@ toward its normal yaw; seen from the front its top-left corner is on the viewer'
 
 Speed. The software in the loop renders one 640x480 frame per control step, so only each marker's
 bounding box is warped (one cv2.warpPerspective of a texture chosen near the marker's on-screen size,
-grey value and coverage in two channels; small markers at up to 4x resolution, then area-averaged
-like a camera pixel), markers are painted far to near, and a frame with ten markers takes about 2.5 ms.
+grey value and coverage in two of four channels; small markers at up to 4x resolution, then
+area-averaged like a camera pixel), markers are painted far to near, and a frame with ten markers
+takes about 2 ms.
 A marker with a corner behind the near plane is skipped; the back of a marker that faces away is
 drawn as a plain grey board (it still hides what is behind it).
 
@@ -110,7 +111,8 @@ class MarkerRenderer:
         return np.ascontiguousarray(np.broadcast_to(column, (h, w)).round().astype(np.uint8))
 
     def _texture(self, marker_id: int, cell_px: int) -> tuple[np.ndarray, int]:
-        """Marker ``marker_id`` on its pad at ``cell_px`` pixels per cell, (grey, coverage) channels.
+        """Marker ``marker_id`` on its pad at ``cell_px`` pixels per cell: channels grey, coverage and two
+        unused ones (OpenCV warps 4 channels about twice as fast as 2, and with finer interpolation).
 
         Returns the texture and the pad margin in texture pixels. id -1 is the back of a board.
         """
@@ -119,7 +121,8 @@ class MarkerRenderer:
             side = self._cells * cell_px
             margin = round(side * (self.pad_size_units / self.marker_size_units - 1.0) / 2.0)
             n = side + 2 * margin
-            texture = np.full((n, n, 2), 255, dtype=np.uint8)
+            texture = np.zeros((n, n, 4), dtype=np.uint8)
+            texture[:, :, :2] = 255
             if marker_id < 0:
                 texture[:, :, 0] = BACK_GREY
             else:
@@ -204,7 +207,7 @@ class MarkerRenderer:
         # Outside the texture both channels fall to 0 together: channel 0 is grey premultiplied by coverage.
         # region * (255 - coverage) / 255 rounded (never a tie: 255 is odd), plus grey, saturated at 255.
         region = grey[y0:y1, x0:x1]
-        premultiplied, coverage = cv2.split(patch)
+        premultiplied, coverage = cv2.split(patch)[:2]
         cv2.add(cv2.multiply(region, cv2.bitwise_not(coverage), scale=1 / 255), premultiplied, dst=region)
 
     def render(self, pose, **effects) -> np.ndarray:
