@@ -50,6 +50,24 @@ class RunConfig:
     buffer_size: int = 50_000
 
 
+# The run settings both fast presets share: many robots on randomised tracks, a network that takes the
+# raw observation and cannot prefer a side, and the centring term in the learning reward.
+FAST_RUN_SETTINGS = dict(
+    episodes=3000,
+    num_envs=64,
+    tracks="randomised",
+    validate_every=VALIDATE_EVERY_EPISODES,
+    obs_scaling=True,
+    mirror_symmetric=True,
+    mirror_augment=True,
+    reward_scale=0.1,
+    centre_penalty=10.0,
+    bootstrap_on_finish=True,
+    buffer_size=300_000,
+    grad_clip_norm=10.0,
+)
+
+
 # Raw observation -> network input: lateral x / 2 units, forward z mapped from [0, 10] to [-1, 1].
 _OBS_OFFSET = np.tile(np.array([0.0, C.PAD_Z / 2], dtype=np.float32), C.MARKER_COUNT)
 _OBS_SCALE = np.tile(np.array([2.0, C.PAD_Z / 2], dtype=np.float32), C.MARKER_COUNT)

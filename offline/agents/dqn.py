@@ -20,7 +20,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from offline.agents.common import (
-    VALIDATE_EVERY_EPISODES,
+    FAST_RUN_SETTINGS,
     ObservationScaler,
     ReplayBuffer,
     RunConfig,
@@ -56,26 +56,15 @@ class DQNConfig(RunConfig):
 PRESETS: dict[str, DQNConfig] = {
     "paper": DQNConfig(),
     "fast": DQNConfig(
-        episodes=3000,
-        num_envs=64,
-        tracks="randomised",
-        validate_every=VALIDATE_EVERY_EPISODES,
-        obs_scaling=True,
-        mirror_symmetric=True,
-        mirror_augment=True,
-        reward_scale=0.1,
-        centre_penalty=10.0,
-        bootstrap_on_finish=True,
+        **FAST_RUN_SETTINGS,
         lr=3e-4,
         batch_size=128,
-        buffer_size=300_000,
         epsilon_decay=0.99998,
         epsilon_end=0.02,
         gradient_steps_per_transition=1 / 64,
         target_update_interval=500,
         double_dqn=True,
         huber_loss=True,
-        grad_clip_norm=10.0,
     ),
 }
 

@@ -20,7 +20,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from offline.agents.common import (
-    VALIDATE_EVERY_EPISODES,
+    FAST_RUN_SETTINGS,
     ObservationScaler,
     ReplayBuffer,
     RunConfig,
@@ -59,26 +59,15 @@ class TD3Config(RunConfig):
 PRESETS: dict[str, TD3Config] = {
     "paper": TD3Config(),
     "fast": TD3Config(
-        episodes=3000,
-        num_envs=64,
-        tracks="randomised",
-        validate_every=VALIDATE_EVERY_EPISODES,
-        obs_scaling=True,
-        mirror_symmetric=True,
-        mirror_augment=True,
-        reward_scale=0.1,
-        centre_penalty=10.0,
-        bootstrap_on_finish=True,
+        **FAST_RUN_SETTINGS,
         actor_lr=3e-4,
         critic_lr=1e-3,
         batch_size=512,
-        buffer_size=300_000,
         exploration_noise=0.2,
         gradient_steps_per_transition=0.25,
         warmup_episodes=200,
         caps_temporal=0.5,
         caps_spatial=0.5,
-        grad_clip_norm=10.0,
     ),
 }
 
