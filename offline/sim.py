@@ -330,8 +330,8 @@ class BatchSim:
             self._move(np.where(moving, w, 0.0), np.where(moving, STEP_UNITS, 0.0))
             self._steps += moving
         ids, x, z, valid, nearest2 = self._detect(slice(None))
-        # (N, K) row-major copies: the state functions sort and reduce along rows, twice as fast so.
-        ids, x, z, valid = self._delay(*(np.ascontiguousarray(a) for a in (ids, x, z, valid)))
+        # (N, K) views of the camera's (K, N) arrays, no copies: the state functions reduce along rows.
+        ids, x, z, valid = self._delay(ids, x, z, valid)
         obs = build_state(ids, x, z, valid)
         has_pair, _, _, theta, _, _ = find_pair(ids, x, z, valid)
         r = reward(theta, has_pair)

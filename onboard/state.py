@@ -9,6 +9,7 @@ detector's list with :func:`detections_to_arrays`.
 from __future__ import annotations
 
 from collections.abc import Iterable
+from functools import cache
 
 import numpy as np
 
@@ -56,6 +57,21 @@ def build_state(ids: np.ndarray, x: np.ndarray, z: np.ndarray, valid: np.ndarray
     return state.reshape(n, C.OBS_SIZE)
 
 
+def _row_min(key: np.ndarray):
+    """Each row's minimum of key (N, K) and the first slot holding it, as a negative index (slot - K).
+
+    (key == minimum) * [-K .. -1] has the first matching slot's code as its row minimum. Plain
+    reductions, unlike argmin, stay fast along the rows of column-major arrays (the simulator's).
+    """
+    low = key.min(axis=1)
+    return low, ((key == low[:, None]) * _negative_slots(key.shape[1])).min(axis=1)
+
+
+@cache
+def _negative_slots(k: int) -> np.ndarray:
+    return np.arange(-k, 0, dtype=np.int16)
+
+
 _NO_ID = np.iinfo(np.int64).max  # the key of a slot that holds no usable marker of a side
 
 
@@ -64,17 +80,15 @@ def find_pair(ids: np.ndarray, x: np.ndarray, z: np.ndarray, valid: np.ndarray):
 
     Returns (has_pair (N,) bool, mid_x (N,), mid_z (N,), theta (N,) rad, left_id (N,), right_id (N,)).
     theta = atan2(mid_x, mid_z) is the heading error to the pair's midpoint: positive when the
-    midpoint lies to the right. Ids are -1 and the rest 0 where a side is missing.
+    midpoint lies to the right. Ids are -1 and the rest 0 where a side is missing. On a repeated id
+    the earlier slot's marker counts.
     """
     ids, x, z, valid = np.asarray(ids), np.asarray(x), np.asarray(z), np.asarray(valid)
     usable = valid & (ids > C.FINISH_ID) & np.isfinite(x) & np.isfinite(z)
     odd = (ids & 1) != 0
-    odd_key = np.where(usable & odd, ids, _NO_ID)
-    even_key = np.where(usable & ~odd, ids, _NO_ID)
+    left_key, li = _row_min(np.where(usable & odd, ids, _NO_ID))
+    right_key, ri = _row_min(np.where(usable & ~odd, ids, _NO_ID))
     rows = np.arange(ids.shape[0])
-    li = np.argmin(odd_key, axis=1)
-    ri = np.argmin(even_key, axis=1)
-    left_key, right_key = odd_key[rows, li], even_key[rows, ri]
     has_left, has_right = left_key != _NO_ID, right_key != _NO_ID
     has_pair = has_left & has_right
     mid_x = np.where(has_pair, 0.5 * (x[rows, li] + x[rows, ri]), 0.0)
