@@ -172,15 +172,26 @@ class Track:
     def finish_xy(self) -> np.ndarray:
         return self.marker_xy[-1]
 
-    def start_pose(self, start: str = "C") -> tuple[float, float, float]:
-        """(x, y, yaw): START_BACKOFF before pair 1's midpoint, offset +0.5 (L), 0 (C), -0.5 (R) units."""
+    def start_offset(self, start: str = "C") -> float:
+        """Lateral offset of a start from the centre line, units (+ = left).
+
+        START_OFFSETS' 0.5 units (the paper's 0.425 m) - on a track narrower than 2 units at most half
+        the width less the crash distance: there a 0.5-unit offset would put pair 1's marker within the
+        crash distance of a robot driving straight, and the start would be lost before the first step.
+        """
         key = str(start).upper()
         if key not in START_OFFSETS:
             raise TrackSpecError(f"unknown start {start!r}: use L, C or R")
+        limit = max(self.width / 2.0 - C.CRASH_DISTANCE_UNITS, 0.0)
+        return math.copysign(min(abs(START_OFFSETS[key]), limit), START_OFFSETS[key])
+
+    def start_pose(self, start: str = "C") -> tuple[float, float, float]:
+        """(x, y, yaw): START_BACKOFF before pair 1's midpoint, start_offset(start) to its left."""
+        offset = self.start_offset(start)
         heading = self.heading0
         forward = np.array([math.cos(heading), math.sin(heading)])
         left = np.array([-forward[1], forward[0]])
-        xy = self.pair_midpoints[0] - START_BACKOFF * forward + START_OFFSETS[key] * left
+        xy = self.pair_midpoints[0] - START_BACKOFF * forward + offset * left
         return float(xy[0]), float(xy[1]), float(heading)
 
     def project(self, xy) -> tuple[np.ndarray, np.ndarray]:

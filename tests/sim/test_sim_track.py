@@ -13,6 +13,7 @@ from offline.track import (
     parse_spec,
     random_two_segment_spec,
 )
+from onboard import contract as C
 from onboard.errors import RacerError
 
 # The reference table: angle -> (pairs on the arc, angular step in degrees, straight pairs after).
@@ -77,6 +78,17 @@ def test_straight_segment_and_first_pair_one_unit_after_the_origin():
     assert track.start_pose("C") == (0.0, 0.0, 0.0)
     assert track.start_pose("L") == (0.0, 0.5, 0.0)
     assert track.start_pose("R") == (0.0, -0.5, 0.0)
+
+
+@pytest.mark.parametrize("width, offset", [(2.5, 0.5), (2.0, 0.5), (1.75, 0.375), (1.5, 0.25), (1.0, 0.0)])
+def test_offset_starts_keep_the_crash_distance_from_pair_one_on_narrow_tracks(width, offset):
+    track = build_track("straight", width=width)
+    assert track.start_pose("L") == (0.0, offset, 0.0)
+    assert track.start_pose("R") == (0.0, -offset, 0.0)
+    # Driving straight on from an offset start passes pair 1's near marker no closer than the crash distance.
+    for start in "LR":
+        gap = np.abs(track.marker_xy[:2, 1] - track.start_pose(start)[1]).min()
+        assert gap >= C.CRASH_DISTANCE_UNITS - 1e-12
 
 
 def test_ids_count_along_the_chained_track_with_the_finish_last():
