@@ -165,9 +165,10 @@ class _TrackBank:
             for k, name in enumerate(START_NAMES):
                 self.start[i, k] = tr.start_pose(name)
         cl_len2 = np.maximum(np.einsum("tkj,tkj->tk", self.cl_ab, self.cl_ab), 1e-18)
-        # (start x, start y, vector x, vector y, squared length) of each piece, each (T, Kc)
+        # (start x, start y, vector x, vector y, squared length) of each piece, (5, T * Kc): one table
+        # that a single `take` reads for all five.
         pieces = (self.cl_a[..., 0], self.cl_a[..., 1], self.cl_ab[..., 0], self.cl_ab[..., 1], cl_len2)
-        self.centerline_pieces = tuple(np.ascontiguousarray(p) for p in pieces)
+        self.centerline_pieces = np.stack(pieces).reshape(5, -1)
         self.max_vertex = np.maximum(nv - 2, 0)
 
 
@@ -252,16 +253,14 @@ class BatchSim:
         self._done = np.zeros(n, dtype=bool)  # only without autoreset: finished and standing still
         self._final = None  # without autoreset: the frozen (obs, terminated, truncated) of finished robots
         self._final_progress = np.zeros(n)
-        # Per-robot copies of their track's markers (each episode may noise them afresh).
+        # Per-robot copies of their track's markers (each episode may noise them afresh): x, y, normal
+        # x, normal y (world) and bottom edge above the camera, packed so that one `take` reads all five.
         # float32: relative positions of a few units need no more, and the camera runs twice as fast.
-        self._mx = np.zeros((n, mpad), dtype=np.float32)
-        self._my = np.zeros((n, mpad), dtype=np.float32)
-        self._nx = np.zeros((n, mpad), dtype=np.float32)  # marker normal, world
-        self._ny = np.zeros((n, mpad), dtype=np.float32)
-        self._bottom = np.zeros((n, mpad), dtype=np.float32)  # marker's bottom edge above the camera
+        self._markers = np.zeros((5, n, mpad), dtype=np.float32)
+        self._mx, self._my, self._nx, self._ny, self._bottom = self._markers
         self._ids = np.full((n, mpad), -1, dtype=np.int64)
-        self._marker_arrays = (self._mx, self._my, self._nx, self._ny, self._bottom, self._ids)
-        self._cache = [np.zeros((k, n), dtype=a.dtype) for a in self._marker_arrays]
+        self._cache = np.zeros((5, k, n), dtype=np.float32)  # the same, for the markers that exist now
+        self._cache_ids = np.full((k, n), -1, dtype=np.int64)
         self._cache_start = np.full(n, -1, dtype=np.int64)  # window start each cache column holds
         self._latency = self.camera.latency_steps
         self._history = None  # detections of the last latency_steps steps, when latency > 0
@@ -453,8 +452,9 @@ class BatchSim:
         tr = self._track[rows]
         first = tr * bank.kc
         window = self._vertex[rows][:, None] + _TRACK_WINDOW
-        flat = np.clip(window + first[:, None], first[:, None], (first + bank.max_vertex[tr])[:, None])
-        ax, ay, abx, aby, len2 = (np.take(table, flat) for table in bank.centerline_pieces)
+        lo, hi = first[:, None], (first + bank.max_vertex[tr])[:, None]
+        flat = np.minimum(np.maximum(window + lo, lo), hi)  # np.clip, without its overhead
+        ax, ay, abx, aby, len2 = np.take(bank.centerline_pieces, flat, axis=1)
         rx, ry = self._pose[rows, 0][:, None] - ax, self._pose[rows, 1][:, None] - ay
         t = np.clip((rx * abx + ry * aby) / len2, 0.0, 1.0)
         d2 = (rx - t * abx) ** 2 + (ry - t * aby) ** 2
@@ -537,10 +537,10 @@ class BatchSim:
         moved = np.flatnonzero(start != self._cache_start)
         if moved.size:
             flat = self._offsets[:, None] + (self._row_base[moved] + start[moved])
-            for cache, source in zip(self._cache, self._marker_arrays, strict=True):
-                cache[:, moved] = np.take(source, flat)
+            self._cache[:, :, moved] = np.take(self._markers.reshape(5, -1), flat, axis=1)
+            self._cache_ids[:, moved] = np.take(self._ids, flat)
             self._cache_start[moved] = start[moved]
-        return self._cache if isinstance(rows, slice) else [cache[:, rows] for cache in self._cache]
+        return (*self._cache[:, :, rows], self._cache_ids[:, rows])
 
     def _delay(self, ids, x, z, valid):
         """Detections as the policy receives them, latency_steps late."""
