@@ -15,6 +15,7 @@ import argparse
 import json
 from pathlib import Path
 
+from offline.track_cli import accept_track_specs
 from onboard.errors import ConfigError
 
 DEFAULT_TRACK = "oval-acw"  # the paper's oval (six segments, 90 marker pairs), anticlockwise
@@ -30,6 +31,7 @@ def shipped_policy() -> Path | None:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    accept_track_specs(parser)
     parser.add_argument("--out", default="runs/demo", metavar="DIR",
                         help="where the field log, path plot and summary go (default runs/demo)")
     parser.add_argument("--track", default=DEFAULT_TRACK, metavar="SPEC",

@@ -35,6 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
+from offline.track_cli import accept_track_specs
 from onboard.errors import ConfigError
 from onboard.policy import load_policy
 
@@ -286,6 +287,7 @@ def markdown(result: dict) -> str:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    accept_track_specs(parser)
     parser.add_argument("policy", help="an ONNX policy file, or 'pursuit' for the baseline")
     parser.add_argument("--suite", choices=("segments", "oval", "stress", "all"),
                         help="segments, oval, stress or all (segments + oval + stress); default: all, "

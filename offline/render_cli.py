@@ -18,6 +18,7 @@ import numpy as np
 
 from offline.render import DEFAULT_CAMERA_HEIGHT_UNITS, TrackRenderer
 from offline.track import build_track
+from offline.track_cli import accept_track_specs
 from onboard import contract as C
 from onboard.camera import D435_640X480, load_calibration
 from onboard.errors import RacerError
@@ -37,6 +38,7 @@ def parse_pose(text: str) -> tuple[float, float, float]:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    accept_track_specs(parser)
     parser.add_argument("spec", help="track spec, e.g. oval-acw or 0,-90")
     parser.add_argument("--pose", type=parse_pose, help="X,Y,YAW robot pose, units and rad (or ...deg)")
     parser.add_argument(

@@ -15,10 +15,12 @@ import json
 import re
 from pathlib import Path
 
+from offline.track_cli import accept_track_specs
 from onboard.errors import ConfigError
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    accept_track_specs(parser)
     parser.add_argument("policy", help="ONNX policy file, or 'pursuit' for the baseline")
     parser.add_argument("--track", action="append", required=True, metavar="SPEC",
                         help="track spec: left, straight, right, oval-acw, oval-cw, '-90,45' (repeatable)")

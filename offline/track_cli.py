@@ -21,11 +21,19 @@ from onboard.errors import RacerError
 LEFT_COLOUR, RIGHT_COLOUR, PATH_COLOUR = "tab:blue", "tab:orange", "tab:red"
 
 
+def accept_track_specs(parser: argparse.ArgumentParser) -> None:
+    """Let `parser` read a spec that starts with a minus sign (a left turn, "-90,45") as a value.
+
+    argparse takes any word starting with "-" for an option unless it looks like a negative number;
+    widening its notion of a number to spec strings makes "--track -90,45" work without "=".
+    """
+    parser._negative_number_matcher = re.compile(r"^-\d[\d.,@x+-]*$")
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     sub = parser.add_subparsers(dest="track_command", metavar="ACTION", required=True)
     show = sub.add_parser("show", help="draw a track spec top-down to a PNG", description=__doc__)
-    # A spec may start with a minus sign (a left turn): let argparse read "-90,45" as the spec, not an option.
-    show._negative_number_matcher = re.compile(r"^-\d[\d.,@x+-]*$")
+    accept_track_specs(show)
     show.add_argument("spec", help="track spec, e.g. -90,90 or 0x5,-135@6x20,60@14 or oval-acw")
     show.add_argument("--noise", action="store_true", help="apply the training track noise")
     show.add_argument("--seed", type=int, default=None, help="seed of the track noise")

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from onboard.cli import COMMANDS, main
+from onboard.cli import COMMANDS, build_parser, main
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -59,3 +59,17 @@ def test_kobuki_imports_only_the_standard_library_and_pyserial():
 def test_onboard_never_imports_torch_or_the_offline_half():
     imported = _imported_top_levels("onboard")
     assert not imported & {"torch", "offline", "gymnasium", "matplotlib", "onnx"}, imported
+
+
+
+@pytest.mark.parametrize("argv, spec", [
+    (["evaluate", "pursuit", "--track", "-90,45"], "-90,45"),
+    (["sil", "pursuit", "--track", "-90@6x20,45", "--start", "C"], "-90@6x20,45"),
+    (["render", "-135@6x20,60@14", "--out", "frame.png"], "-135@6x20,60@14"),
+    (["demo", "--track", "-90,-90,0,-90,-90,0"], "-90,-90,0,-90,-90,0"),
+    (["track", "show", "-90,45"], "-90,45"),
+])
+def test_a_track_spec_starting_with_a_minus_is_read_as_a_value(argv, spec):
+    args = build_parser(argv[0]).parse_args(argv)
+    value = getattr(args, "spec", None) or args.track
+    assert (value if isinstance(value, str) else value[0]) == spec
