@@ -496,12 +496,16 @@ class BatchSim:
         hx = -half * (nx * c + ny * s)
         z1, z2 = z + hz, z - hz
         front = (z >= cam.min_range) & (z1 > 1e-6) & (z2 > 1e-6)
+        # Each marker's image rectangle: lower (lo) and upper (hi) ends of its horizontal slope range
+        # (its two ends) and of its vertical one (bottom and top edges), stacked so that occlusion
+        # compares both ranges in one operation.
+        lo, hi = np.empty((2, 2, *z.shape), dtype=np.float32)
         with np.errstate(divide="ignore", invalid="ignore"):
             t1, t2 = (x + hx) / z1, (x - hx) / z2  # horizontal image slope of the two ends
-            tlo, thi = np.minimum(t1, t2), np.maximum(t1, t2)
+            tlo, thi = np.minimum(t1, t2, out=lo[0]), np.maximum(t1, t2, out=hi[0])
             np.copyto(tlo, np.float32(np.nan), where=~front)  # not in front: neither seen nor hiding anything
-            bottom = bottom / z  # vertical image slope of the bottom and top edges
-            top = bottom + np.float32(C.MARKER_SIZE_UNITS) / z
+            np.divide(bottom, z, out=lo[1])
+            np.add(lo[1], np.float32(C.MARKER_SIZE_UNITS) / z, out=hi[1])
         tan_half = math.tan(math.radians(cam.hfov_deg) / 2.0)
         visible = front & (z <= cam.max_range) & (tlo >= -tan_half) & (thi <= tan_half)
         visible &= (thi - tlo) >= cam.min_width_px / cam.focal_px
@@ -513,11 +517,11 @@ class BatchSim:
         # Occlusion by a nearer marker among the neighbours along the track (NaN never overlaps).
         hidden = np.zeros_like(visible)
         for o in self._bank.occlusion_offsets:
-            a, b = slice(None, -o), slice(o, None)  # marker j - o and marker j
-            overlap = (tlo[a] < thi[b]) & (tlo[b] < thi[a]) & (bottom[a] < top[b]) & (bottom[b] < top[a])
-            a_nearer = z[a] < z[b]
-            hidden[b] |= overlap & a_nearer
-            hidden[a] |= overlap & ~a_nearer
+            a, b = (slice(None), slice(None, -o)), (slice(None), slice(o, None))  # markers j - o and j
+            overlap = ((lo[a] < hi[b]) & (lo[b] < hi[a])).all(axis=0)
+            a_nearer = z[:-o] < z[o:]
+            hidden[o:] |= overlap & a_nearer
+            hidden[:-o] |= overlap & ~a_nearer
         visible &= ~hidden
 
         if cam.dropout > 0:

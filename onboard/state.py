@@ -46,10 +46,11 @@ def build_state(ids: np.ndarray, x: np.ndarray, z: np.ndarray, valid: np.ndarray
     usable = valid & (ids != C.FINISH_ID) & np.isfinite(x) & np.isfinite(z)
     # Sort key: z where usable, else inf; after gathering, a finite key is a usable marker's z.
     near = np.where(usable, z, np.inf)
-    order = np.argsort(near, axis=1, kind="stable")[:, : C.MARKER_COUNT]
-    take_z = np.take_along_axis(near, order, axis=1)
+    # A contiguous copy of the kept columns: gathering with it is twice as fast as with the slice.
+    order = np.argsort(near, axis=1, kind="stable")[:, : C.MARKER_COUNT].copy()
+    rows = np.arange(n)[:, None]
+    take_z, take_x = near[rows, order], x[rows, order]
     take_ok = take_z != np.inf
-    take_x = np.take_along_axis(x, order, axis=1)
     state = np.empty((n, C.MARKER_COUNT, 2), dtype=np.float32)
     # Clipping as min(max(.)): the same as np.clip on the finite values kept, without its overhead.
     state[:, :, 0] = np.where(take_ok, np.minimum(np.maximum(take_x, -C.OBS_X_LIMIT), C.OBS_X_LIMIT), C.PAD_X)
