@@ -50,9 +50,12 @@ def action_space(discrete: bool) -> gym.spaces.Space:
 def angular_velocity(action, discrete: bool) -> np.ndarray:
     """Actions (N,) indices or (N, 1) / (N,) normalised values -> angular velocity (N,) rad/s."""
     if discrete:
-        return np.asarray(C.DQN_ANGULAR_VELOCITIES)[np.asarray(action, dtype=np.int64).reshape(-1)]
-    a = np.clip(np.asarray(action, dtype=np.float64).reshape(-1), -1.0, 1.0)
-    return a * C.TD3_MAX_ANGULAR_VELOCITY
+        return _DQN_W[np.asarray(action, dtype=np.int64).reshape(-1)]
+    a = np.asarray(action, dtype=np.float64).reshape(-1)
+    return np.minimum(np.maximum(a, -1.0), 1.0) * C.TD3_MAX_ANGULAR_VELOCITY  # np.clip, without its overhead
+
+
+_DQN_W = np.asarray(C.DQN_ANGULAR_VELOCITIES)
 
 
 class _SimSettings:
@@ -129,7 +132,7 @@ class ArucoTrackEnv(gym.Env):
             float(r[0]),
             bool(terminated[0]),
             bool(truncated[0]),
-            {k: info[k][0].item() for k in INFO_KEYS},
+            {k: info[k].item() for k in INFO_KEYS},  # one robot: each array holds one value
         )
 
 

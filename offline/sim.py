@@ -320,7 +320,9 @@ class BatchSim:
 
         Returns (obs (N, 12) float32, reward (N,), terminated (N,), truncated (N,), info).
         """
-        w = np.broadcast_to(np.asarray(angular_velocity_rad_s, dtype=np.float64), (self.num_envs,))
+        w = np.asarray(angular_velocity_rad_s, dtype=np.float64)
+        if w.shape != (self.num_envs,):  # a scalar or (1,) for everyone (broadcast_to costs ~5 us)
+            w = np.broadcast_to(w, (self.num_envs,))
         if self._final is None:  # nobody stands still
             self._move(w, STEP_UNITS)
             self._steps += 1
@@ -456,7 +458,7 @@ class BatchSim:
         flat = np.minimum(np.maximum(window + lo, lo), hi)  # np.clip, without its overhead
         ax, ay, abx, aby, len2 = np.take(bank.centerline_pieces, flat, axis=1)
         rx, ry = self._pose[rows, 0][:, None] - ax, self._pose[rows, 1][:, None] - ay
-        t = np.clip((rx * abx + ry * aby) / len2, 0.0, 1.0)
+        t = np.minimum(np.maximum((rx * abx + ry * aby) / len2, 0.0), 1.0)  # np.clip, without its overhead
         d2 = (rx - t * abx) ** 2 + (ry - t * aby) ** 2
         pick = (np.arange(len(tr)), np.argmin(d2, axis=1))
         piece = flat[pick]
@@ -509,10 +511,11 @@ class BatchSim:
         tan_half = math.tan(math.radians(cam.hfov_deg) / 2.0)
         visible = front & (z <= cam.max_range) & (tlo >= -tan_half) & (thi <= tan_half)
         visible &= (thi - tlo) >= cam.min_width_px / cam.focal_px
-        # Facing: cos(angle between the normal and the line to the camera) >= cos(max_facing).
-        facing = -(nx * dx + ny * dy)
+        # Facing: cos(angle between the normal and the line to the camera) >= cos(max_facing); n.d, with
+        # d from the camera to the marker, is negative when the face looks at the camera.
+        n_dot_d = nx * dx + ny * dy
         cos_max = math.cos(math.radians(cam.max_facing_deg))
-        visible &= (facing > 0) & (facing * facing >= cos_max * cos_max * dist2)
+        visible &= (n_dot_d < 0) & (n_dot_d * n_dot_d >= cos_max * cos_max * dist2)
 
         # Occlusion by a nearer marker among the neighbours along the track (NaN never overlaps).
         hidden = np.zeros_like(visible)
