@@ -449,18 +449,18 @@ class BatchSim:
         """Each robot's nearest centre-line piece (searched near its last one), arc length and deviation.
 
         Pieces are numbered flat over the bank (track * Kc + vertex), so one `take` serves every table.
+        The search window is laid out (4, R), robots along the rows: numpy runs long inner loops so.
         """
         bank = self._bank
         tr = self._track[rows]
         first = tr * bank.kc
-        window = self._vertex[rows][:, None] + _TRACK_WINDOW
-        lo, hi = first[:, None], (first + bank.max_vertex[tr])[:, None]
-        flat = np.minimum(np.maximum(window + lo, lo), hi)  # np.clip, without its overhead
+        window = _TRACK_WINDOW[:, None] + self._vertex[rows]
+        flat = np.minimum(np.maximum(window + first, first), first + bank.max_vertex[tr])  # np.clip, cheaper
         ax, ay, abx, aby, len2 = np.take(bank.centerline_pieces, flat, axis=1)
-        rx, ry = self._pose[rows, 0][:, None] - ax, self._pose[rows, 1][:, None] - ay
+        rx, ry = self._pose[rows, 0] - ax, self._pose[rows, 1] - ay
         t = np.minimum(np.maximum((rx * abx + ry * aby) / len2, 0.0), 1.0)  # np.clip, without its overhead
         d2 = (rx - t * abx) ** 2 + (ry - t * aby) ** 2
-        pick = (np.arange(len(tr)), np.argmin(d2, axis=1))
+        pick = (np.argmin(d2, axis=0), np.arange(len(tr)))
         piece = flat[pick]
         self._vertex[rows] = piece - first
         self._piece[rows] = piece
