@@ -138,7 +138,7 @@ class _TrackBank:
         self.marker_xy = np.full((t, mpad, 2), _FAR)  # padding: far away, so never seen nor hit
         self.marker_yaw = np.zeros((t, mpad))
         self.marker_height = np.zeros((t, mpad))
-        self.marker_ids = np.full((t, mpad), -1, dtype=np.int64)
+        self.marker_ids = np.full((t, mpad), -1, dtype=_ID_DTYPE)
         # Centre line, padded with zero-length pieces at the end.
         self.cl_a = np.zeros((t, kc, 2))
         self.cl_ab = np.zeros((t, kc, 2))
@@ -173,6 +173,9 @@ class _TrackBank:
 
 
 START_NAMES = ("L", "C", "R")
+# Marker ids inside the simulator (track specs keep them <= track.MAX_MARKER_ID): int16 moves a
+# quarter of int64's bytes through the camera and the state functions.
+_ID_DTYPE = np.int16
 _FAR = 1e4  # units: where padding markers stand
 # Centre-line pieces searched around a robot's last one each step: pieces are 0.25 units or shorter
 # (whole straights and arcs cut evenly), a step is 0.1 units.
@@ -258,9 +261,9 @@ class BatchSim:
         # float32: relative positions of a few units need no more, and the camera runs twice as fast.
         self._markers = np.zeros((5, n, mpad), dtype=np.float32)
         self._mx, self._my, self._nx, self._ny, self._bottom = self._markers
-        self._ids = np.full((n, mpad), -1, dtype=np.int64)
+        self._ids = np.full((n, mpad), -1, dtype=_ID_DTYPE)
         self._cache = np.zeros((5, k, n), dtype=np.float32)  # the same, for the markers that exist now
-        self._cache_ids = np.full((k, n), -1, dtype=np.int64)
+        self._cache_ids = np.full((k, n), -1, dtype=_ID_DTYPE)
         self._cache_start = np.full(n, -1, dtype=np.int64)  # window start each cache column holds
         self._latency = self.camera.latency_steps
         self._history = None  # detections of the last latency_steps steps, when latency > 0
@@ -284,8 +287,9 @@ class BatchSim:
     def marker_positions(self, robot: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(ids, xy (M, 2), normal yaw (M,)) of the markers robot `robot` races (with its noise)."""
         keep = self._ids[robot] >= 0
+        ids = self._ids[robot, keep].astype(np.int64)
         xy = np.stack([self._mx[robot, keep], self._my[robot, keep]], axis=1)
-        return self._ids[robot, keep], xy, np.arctan2(self._ny[robot, keep], self._nx[robot, keep])
+        return ids, xy, np.arctan2(self._ny[robot, keep], self._nx[robot, keep])
 
     def set_poses(self, poses) -> None:
         """Place the robots at poses (N, 3) x, y, yaw (world units / rad) without starting new episodes."""
@@ -304,7 +308,7 @@ class BatchSim:
         Detection noise and dropout draw from the simulator's generator; latency does not apply.
         """
         ids, x, z, valid, _ = self._detect(slice(None))
-        return ids.copy(), x.astype(np.float64), z.astype(np.float64), valid.copy()
+        return ids.astype(np.int64), x.astype(np.float64), z.astype(np.float64), valid.copy()
 
     def reset(self, seed: int | None = None) -> np.ndarray:
         """Start a new episode on every robot. Returns obs (N, 12) float32."""

@@ -73,7 +73,10 @@ def _negative_slots(k: int) -> np.ndarray:
     return np.arange(-k, 0, dtype=np.int16)
 
 
-_NO_ID = np.iinfo(np.int64).max  # the key of a slot that holds no usable marker of a side
+@cache
+def _no_id(dtype: np.dtype):
+    """The largest id of the ids' own integer type (np.where would wrap a wider one silently)."""
+    return np.iinfo(dtype).max
 
 
 def find_pair(ids: np.ndarray, x: np.ndarray, z: np.ndarray, valid: np.ndarray):
@@ -87,10 +90,11 @@ def find_pair(ids: np.ndarray, x: np.ndarray, z: np.ndarray, valid: np.ndarray):
     ids, x, z, valid = np.asarray(ids), np.asarray(x), np.asarray(z), np.asarray(valid)
     usable = valid & (ids > C.FINISH_ID) & np.isfinite(x) & np.isfinite(z)
     odd = (ids & 1) != 0
-    left_key, li = _row_min(np.where(usable & odd, ids, _NO_ID))
-    right_key, ri = _row_min(np.where(usable & ~odd, ids, _NO_ID))
+    no_id = _no_id(ids.dtype)  # the key of a slot that holds no usable marker of a side
+    left_key, li = _row_min(np.where(usable & odd, ids, no_id))
+    right_key, ri = _row_min(np.where(usable & ~odd, ids, no_id))
     rows = np.arange(ids.shape[0])
-    has_left, has_right = left_key != _NO_ID, right_key != _NO_ID
+    has_left, has_right = left_key != no_id, right_key != no_id
     has_pair = has_left & has_right
     mid_x = np.where(has_pair, 0.5 * (x[rows, li] + x[rows, ri]), 0.0)
     mid_z = np.where(has_pair, 0.5 * (z[rows, li] + z[rows, ri]), 0.0)
