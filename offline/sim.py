@@ -460,7 +460,7 @@ class BatchSim:
         first = tr * bank.kc
         window = _TRACK_WINDOW[:, None] + self._vertex[rows]
         flat = np.minimum(np.maximum(window + first, first), first + bank.max_vertex[tr])  # np.clip, cheaper
-        ax, ay, abx, aby, len2 = np.take(bank.centerline_pieces, flat, axis=1)
+        ax, ay, abx, aby, len2 = bank.centerline_pieces.take(flat, axis=1)
         rx, ry = self._pose[rows, 0] - ax, self._pose[rows, 1] - ay
         t = np.minimum(np.maximum((rx * abx + ry * aby) / len2, 0.0), 1.0)  # np.clip, without its overhead
         d2 = (rx - t * abx) ** 2 + (ry - t * aby) ** 2
@@ -468,14 +468,14 @@ class BatchSim:
         piece = flat[pick]
         self._vertex[rows] = piece - first
         self._piece[rows] = piece
-        self._s[rows] = np.take(bank.cl_s, piece) + t[pick] * np.sqrt(len2[pick])
+        self._s[rows] = bank.cl_s.take(piece) + t[pick] * np.sqrt(len2[pick])
         self._deviation[rows] = np.sqrt(d2[pick])
 
     def _progress(self) -> np.ndarray:
         """Fraction of pair midpoints passed, from each robot's arc length."""
         bank, piece, s = self._bank, self._piece, self._s + 1e-9
-        passed = np.take(bank.passed, piece) + (s >= np.take(bank.next_pair_s[0], piece))
-        passed += s >= np.take(bank.next_pair_s[1], piece)
+        passed = bank.passed.take(piece) + (s >= bank.next_pair_s[0].take(piece))
+        passed += s >= bank.next_pair_s[1].take(piece)
         return passed / bank.num_pairs[self._track]
 
     # --- camera -----------------------------------------------------------------------------------
@@ -525,7 +525,8 @@ class BatchSim:
         hidden = np.zeros_like(visible)
         for o in self._bank.occlusion_offsets:
             a, b = (slice(None), slice(None, -o)), (slice(None), slice(o, None))  # markers j - o and j
-            overlap = ((lo[a] < hi[b]) & (lo[b] < hi[a])).all(axis=0)
+            horizontal, vertical = (lo[a] < hi[b]) & (lo[b] < hi[a])
+            overlap = horizontal & vertical
             a_nearer = z[:-o] < z[o:]
             hidden[o:] |= overlap & a_nearer
             hidden[:-o] |= overlap & ~a_nearer
@@ -544,12 +545,12 @@ class BatchSim:
 
         Kept in (K, N) caches and refreshed only for robots whose window moved (every few steps).
         """
-        start = np.take(self._bank.cand_lo, self._piece)
+        start = self._bank.cand_lo.take(self._piece)
         moved = np.flatnonzero(start != self._cache_start)
         if moved.size:
             flat = self._offsets[:, None] + (self._row_base[moved] + start[moved])
-            self._cache[:, :, moved] = np.take(self._markers.reshape(5, -1), flat, axis=1)
-            self._cache_ids[:, moved] = np.take(self._ids, flat)
+            self._cache[:, :, moved] = self._markers.reshape(5, -1).take(flat, axis=1)
+            self._cache_ids[:, moved] = self._ids.take(flat)
             self._cache_start[moved] = start[moved]
         return (*self._cache[:, :, rows], self._cache_ids[:, rows])
 
