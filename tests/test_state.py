@@ -41,6 +41,18 @@ def test_pair_is_lowest_odd_and_lowest_even_and_ignores_finish():
     assert mx[0] == 0.0 and mz[0] == 2.5 and theta[0] == 0.0
 
 
+def test_pair_is_the_same_for_narrow_id_dtypes():
+    # The simulator passes int16 ids; a side without a usable marker must still read as missing.
+    dets = [Det(0, 5.0, 1.0), Det(5, -1.0, 3.0), Det(3, -1.0, 2.0), Det(9, 1.0, 3.0)]
+    ids, x, z, valid = detections_to_arrays(dets)
+    wide = find_pair(ids, x, z, valid)
+    for dtype in (np.int16, np.int32):
+        narrow = find_pair(ids.astype(dtype), x, z, valid)
+        assert not narrow[0][0] and narrow[4][0] == 3 and narrow[5][0] == -1
+        for a, b in zip(wide, narrow, strict=True):
+            np.testing.assert_array_equal(a, b)
+
+
 def test_no_pair_without_both_sides():
     has, *_ = find_pair(*detections_to_arrays([Det(1, -1, 1), Det(3, -1, 2), Det(0, 0, 3)]))
     assert not has[0]
