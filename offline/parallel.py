@@ -1,0 +1,237 @@
+"""The batched simulator over several processes: BatchSim's step and reset, the robots sharded.
+
+One numpy BatchSim is single-threaded and bound by memory traffic, so a second core only helps from a
+second process. ParallelBatchSim(num_envs, workers=W, **BatchSim keywords) splits the robots into W
+contiguous shards; worker process k owns a BatchSim of shard k's robots. A step writes the actions
+into shared memory, wakes every worker through its pipe, and waits for each to write its rows of the
+results into a shared output block; it costs the slowest shard's step plus the synchronisation (a
+pipe round trip, ~60-70 us with one core busy; events measured ~55 us, a Barrier ~150 us, and only
+pipes also report a dead worker instead of hanging).
+
+Shared memory is multiprocessing.RawArray: anonymous (its file is unlinked at creation), so nothing
+is left in /dev/shm whatever happens to the processes. Workers are spawned, not forked, so a parent
+that holds threads (torch) is safe.
+
+Results: each robot keeps its own track and start assignment (robot i races tracks[i % len(tracks)]
+and starts at starts[i % len(starts)], as in one BatchSim), and shard k's generator is seeded with
+SeedSequence(seed).spawn(W)[k]. Without random draws (fixed tracks and starts, no track noise, no
+detection noise or dropout) every robot runs exactly as in one BatchSim of all N; with them a run is
+deterministic under a seed and equal to BatchSims of the shards, not to one BatchSim of all N.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import traceback
+import weakref
+from collections.abc import Sequence
+
+import numpy as np
+
+from offline.sim import BatchSim
+from onboard import contract as C
+from onboard.errors import ConfigError
+
+# Everything a step returns, in BatchSim's order, dtypes and shapes per robot; info holds the fields
+# after the first four.
+STEP_FIELDS = (
+    ("obs", np.float32, (C.OBS_SIZE,)),
+    ("reward", np.float64, ()),
+    ("terminated", np.bool_, ()),
+    ("truncated", np.bool_, ()),
+    ("finished", np.bool_, ()),
+    ("crashed", np.bool_, ()),
+    ("lost", np.bool_, ()),
+    ("progress", np.float64, ()),
+    ("deviation", np.float64, ()),
+    ("has_pair", np.bool_, ()),
+    ("theta", np.float32, ()),
+    ("episode_steps", np.int64, ()),
+    ("episode_reward", np.float64, ()),
+    ("final_obs", np.float32, (C.OBS_SIZE,)),
+)
+WORKER_JOIN_S = 5.0  # how long close() waits for a worker to exit before killing it
+
+
+def _layout(num_envs: int) -> tuple[dict[str, tuple[int, np.dtype, tuple]], int]:
+    """Byte offset, dtype and shape of each step field laid end to end in one block; the block size."""
+    layout, offset = {}, 0
+    for name, dtype, shape in STEP_FIELDS:
+        dtype = np.dtype(dtype)
+        offset = -(-offset // 8) * 8  # 8-byte aligned
+        layout[name] = (offset, dtype, (num_envs, *shape))
+        offset += dtype.itemsize * num_envs * int(np.prod(shape))
+    return layout, offset
+
+
+def _views(block, num_envs: int) -> dict[str, np.ndarray]:
+    """The step fields as arrays over a block of bytes (a RawArray or a numpy copy of one)."""
+    layout, _ = _layout(num_envs)
+    return {
+        name: np.frombuffer(block, dtype, count=int(np.prod(shape)), offset=offset).reshape(shape)
+        for name, (offset, dtype, shape) in layout.items()
+    }
+
+
+def _rotated(values, first: int):
+    """A per-robot cycle (robot i gets values[i % len]) as seen by a shard whose first robot is `first`."""
+    if values is None or isinstance(values, str):
+        return values
+    values = list(values)
+    k = first % len(values)
+    return values[k:] + values[:k]
+
+
+def _worker(conn, rows: slice, num_envs: int, sim_kwargs: dict, actions, outputs) -> None:
+    """One shard: build its BatchSim, then serve ("step" | "reset" | "close", arg) until told to stop.
+
+    Each command is answered by None when done or by ("error", exception, traceback text).
+    """
+    try:
+        sim = BatchSim(rows.stop - rows.start, **sim_kwargs)
+        w = np.frombuffer(actions, np.float64)[rows]
+        out = {name: array[rows] for name, array in _views(outputs, num_envs).items()}
+        conn.send(None)
+        while True:
+            command, arg = conn.recv()
+            if command == "close":
+                return
+            if command == "reset":
+                out["obs"][:] = sim.reset(seed=arg)
+            else:
+                obs, r, terminated, truncated, info = sim.step(w)
+                out["obs"][:], out["reward"][:] = obs, r
+                out["terminated"][:], out["truncated"][:] = terminated, truncated
+                for name, _, _ in STEP_FIELDS[4:]:
+                    out[name][:] = info[name]
+            conn.send(None)
+    except (EOFError, KeyboardInterrupt):  # the parent is gone or interrupted: nothing to report to
+        return
+    except Exception as exc:
+        conn.send(("error", exc, traceback.format_exc()))
+
+
+def _shutdown(processes, conns) -> None:
+    """Ask every worker to stop, wait, kill the ones that do not; close the pipes (also from GC/exit)."""
+    for conn in conns:
+        try:
+            conn.send(("close", None))
+        except OSError:  # that worker is already gone
+            pass
+    for process in processes:
+        process.join(WORKER_JOIN_S)
+        if process.is_alive():
+            process.kill()
+            process.join()
+    for conn in conns:
+        conn.close()
+
+
+class ParallelBatchSim:
+    """BatchSim's reset and step for num_envs robots, sharded over `workers` processes.
+
+    Keywords are BatchSim's (tracks, starts, track_noise, camera, width, max_steps, seed, autoreset,
+    track_assignment). Returns the same arrays as BatchSim (fresh ones each call, robots in order).
+    Use as a context manager or call close(); the workers also stop when it is garbage collected or
+    the interpreter exits. A worker's exception is raised here, with the worker's traceback as a note,
+    after which the simulator is closed.
+    """
+
+    def __init__(
+        self,
+        num_envs: int,
+        *,
+        workers: int = 2,
+        tracks: Sequence[str] | str | None = None,
+        starts: str | Sequence[str] = "random",
+        seed: int | None = None,
+        **sim_kwargs,
+    ):
+        if not 1 <= workers <= num_envs:
+            raise ConfigError(f"workers must be between 1 and num_envs ({num_envs}), got {workers}")
+        self.num_envs, self.workers = n, w = int(num_envs), int(workers)
+        if isinstance(tracks, str):
+            tracks = [tracks]
+        bounds = np.linspace(0, n, w + 1).astype(int)
+        self._shards = [slice(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
+        self._actions = mp.RawArray("d", n)  # float64 angular velocities, rad/s
+        self._outputs = mp.RawArray("B", _layout(n)[1])
+        self._w = np.frombuffer(self._actions, np.float64)
+        ctx = mp.get_context("spawn")
+        seeds = np.random.SeedSequence(seed).spawn(w)
+        self._conns, self._processes = [], []
+        for k, rows in enumerate(self._shards):
+            parent_end, child_end = ctx.Pipe()
+            kwargs = dict(sim_kwargs, seed=seeds[k], tracks=_rotated(tracks, rows.start))
+            kwargs["starts"] = _rotated(starts, rows.start)
+            process = ctx.Process(
+                target=_worker,
+                args=(child_end, rows, n, kwargs, self._actions, self._outputs),
+                name=f"racer-sim-{k}",
+                daemon=True,
+            )
+            process.start()
+            child_end.close()  # the worker holds the only other end: its death reads as EOF here
+            self._conns.append(parent_end)
+            self._processes.append(process)
+        self._finalizer = weakref.finalize(self, _shutdown, self._processes, self._conns)
+        self._wait()  # every BatchSim built
+
+    def reset(self, seed: int | None = None) -> np.ndarray:
+        """Start a new episode on every robot; shard k reseeds with SeedSequence(seed).spawn(W)[k].
+
+        Returns obs (N, 12) float32.
+        """
+        seeds = [None] * self.workers if seed is None else np.random.SeedSequence(seed).spawn(self.workers)
+        self._send([("reset", s) for s in seeds])
+        return _views(self._outputs, self.num_envs)["obs"].copy()
+
+    def step(self, angular_velocity_rad_s):
+        """BatchSim.step for all N robots: w (N,) rad/s (or one value for all) -> (obs, reward,
+        terminated, truncated, info), each of N rows."""
+        self._w[:] = angular_velocity_rad_s  # raises here on a bad shape, before any worker moves
+        self._send([("step", None)] * self.workers)
+        # One copy of the whole output block: the caller's arrays outlive the next step.
+        fields = _views(np.frombuffer(self._outputs, np.uint8).copy(), self.num_envs)
+        info = {name: fields[name] for name, _, _ in STEP_FIELDS[4:]}
+        return fields["obs"], fields["reward"], fields["terminated"], fields["truncated"], info
+
+    def close(self) -> None:
+        """Stop the workers (idempotent)."""
+        self._finalizer()
+
+    def __enter__(self) -> ParallelBatchSim:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def _send(self, commands) -> None:
+        if not self._finalizer.alive:
+            raise RuntimeError("ParallelBatchSim is closed")
+        for conn, command in zip(self._conns, commands, strict=True):
+            try:
+                conn.send(command)
+            except BrokenPipeError:  # a dead worker: _wait reports it
+                pass
+        self._wait()
+
+    def _wait(self) -> None:
+        """Every worker's answer; the first failure closes the simulator and is raised."""
+        failure = None
+        for k, conn in enumerate(self._conns):
+            try:
+                answer = conn.recv()
+            except (EOFError, ConnectionResetError):
+                self._processes[k].join(WORKER_JOIN_S)
+                code = self._processes[k].exitcode
+                answer = ("error", RuntimeError(f"simulator worker {k} died (exit code {code})"), None)
+            if answer is not None and failure is None:
+                failure = (k, *answer[1:])
+        if failure is not None:
+            self.close()
+            k, exc, tb = failure
+            if tb:
+                rows = self._shards[k]
+                exc.add_note(f"in simulator worker {k} (robots {rows.start}-{rows.stop - 1}):\n{tb}")
+            raise exc
