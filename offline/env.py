@@ -5,7 +5,10 @@
 - ``racer/ArucoTrackDiscrete-v0``: one robot, Discrete(2) -> DQN_ANGULAR_VELOCITIES (index 0 left).
 - ``gymnasium.make_vec("racer/ArucoTrack-v0", num_envs=N)`` (or the Discrete id) gives
   ArucoTrackVectorEnv: N robots stepped by one BatchSim, auto-reset in the same step
-  (metadata["autoreset_mode"] = SAME_STEP, the last observation in info["final_obs"]).
+  (metadata["autoreset_mode"] = SAME_STEP, the last observation in info["final_obs"]);
+  ``workers=W`` (W > 1) steps the robots in W processes instead (offline/parallel.py
+  ParallelBatchSim), which pays at large N on a machine with W free cores. Close it with
+  ``envs.close()``.
 
 Observation: Box (12,) float32, (x, z) of the 6 markers nearest in z, bounds from onboard/contract.py.
 Reward: a Python float; terminated / truncated Python bools; info holds Python scalars: finished,
@@ -13,9 +16,9 @@ crashed, lost, progress, deviation, has_pair, theta, episode_steps, episode_rewa
 
 Constructor keywords (both): track (a spec, a list of specs of which each episode races a random
 one, or None for two random segments per episode), noise (track noise), camera (preset name or
-CameraModel), start ("random", "L", "C", "R"), width, max_steps. reset(options=...) takes the same
-names (track, noise, camera, start) for
-that episode (the vector env: for every robot).
+CameraModel), start ("random", "L", "C", "R"), width, max_steps; the vector env also workers.
+reset(options=...) takes the same names (track, noise, camera, start) for that episode (the vector
+env: for every robot).
 """
 
 from __future__ import annotations
@@ -27,6 +30,7 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from offline.parallel import ParallelBatchSim
 from offline.sim import BatchSim
 from onboard import contract as C
 
@@ -61,12 +65,13 @@ _DQN_W_RAD_S = np.asarray(C.DQN_ANGULAR_VELOCITIES)  # action index -> angular v
 class _SimSettings:
     """The simulator settings of an env, with per-episode overrides from reset options."""
 
-    def __init__(self, track, noise, camera, start, width, max_steps, *, autoreset: bool):
+    def __init__(self, track, noise, camera, start, width, max_steps, *, autoreset: bool, workers: int = 1):
         self.defaults = {"track": track, "noise": bool(noise), "camera": camera, "start": start}
         self.width, self.max_steps, self.autoreset = float(width), int(max_steps), autoreset
-        self._sims: dict[tuple, BatchSim] = {}
+        self.workers = int(workers)
+        self._sims: dict[tuple, BatchSim | ParallelBatchSim] = {}
 
-    def sim(self, num_envs: int, options: dict | None) -> BatchSim:
+    def sim(self, num_envs: int, options: dict | None) -> BatchSim | ParallelBatchSim:
         options = dict(options or {})
         unknown = set(options) - set(OPTION_KEYS)
         if unknown:
@@ -76,8 +81,10 @@ class _SimSettings:
         tracks = tuple(track) if isinstance(track, list | tuple) else track
         key = (tracks, bool(chosen["noise"]), chosen["camera"], chosen["start"])
         if key not in self._sims:
-            self._sims[key] = BatchSim(
+            core = {"workers": self.workers} if self.workers > 1 else {}
+            self._sims[key] = (ParallelBatchSim if core else BatchSim)(
                 num_envs,
+                **core,
                 tracks=None if tracks is None else ([tracks] if isinstance(tracks, str) else list(tracks)),
                 starts=chosen["start"],
                 track_noise=bool(chosen["noise"]),
@@ -88,6 +95,12 @@ class _SimSettings:
                 track_assignment="random",  # a list of specs: each episode races one of them
             )
         return self._sims[key]
+
+    def close(self) -> None:
+        """Stop the worker processes of the parallel simulators."""
+        for sim in self._sims.values():
+            if isinstance(sim, ParallelBatchSim):
+                sim.close()
 
 
 class ArucoTrackEnv(gym.Env):
@@ -158,6 +171,7 @@ class ArucoTrackVectorEnv(VectorEnv):
         start: str = "random",
         width: float = 2.0,
         max_steps: int = C.MAX_EPISODE_STEPS,
+        workers: int = 1,
         render_mode: str | None = None,
     ):
         if render_mode is not None:
@@ -167,11 +181,14 @@ class ArucoTrackVectorEnv(VectorEnv):
         self.single_action_space = action_space(self.discrete)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
-        self._settings = _SimSettings(track, noise, camera, start, width, max_steps, autoreset=True)
+        self._settings = _SimSettings(
+            track, noise, camera, start, width, max_steps, autoreset=True, workers=workers
+        )
         self._sim = self._settings.sim(self.num_envs, None)
 
     @property
-    def sim(self) -> BatchSim:
+    def sim(self) -> BatchSim | ParallelBatchSim:
+        """The batched core: a BatchSim, or with workers > 1 a ParallelBatchSim (step and reset only)."""
         return self._sim
 
     def reset(self, *, seed: int | list[int] | None = None, options: dict[str, Any] | None = None):
@@ -189,6 +206,9 @@ class ArucoTrackVectorEnv(VectorEnv):
         ended = terminated | truncated
         infos["final_obs"], infos["_final_obs"] = info["final_obs"], ended
         return obs, r, terminated, truncated, infos
+
+    def close_extras(self, **kwargs) -> None:
+        self._settings.close()
 
 
 class ArucoTrackDiscreteVectorEnv(ArucoTrackVectorEnv):
