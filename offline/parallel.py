@@ -21,6 +21,7 @@ deterministic under a seed and equal to BatchSims of the shards, not to one Batc
 
 from __future__ import annotations
 
+import math
 import multiprocessing as mp
 import traceback
 import weakref
@@ -53,24 +54,22 @@ STEP_FIELDS = (
 WORKER_JOIN_S = 5.0  # how long close() waits for a worker to exit before killing it
 
 
-def _layout(num_envs: int) -> tuple[dict[str, tuple[int, np.dtype, tuple]], int]:
-    """Byte offset, dtype and shape of each step field laid end to end in one block; the block size."""
-    layout, offset = {}, 0
+def _layout(num_envs: int) -> tuple[list[tuple[str, slice, np.dtype, tuple]], int]:
+    """(name, byte range, dtype, shape) of each step field laid end to end in one block; its size."""
+    layout, offset = [], 0
     for name, dtype, shape in STEP_FIELDS:
-        dtype = np.dtype(dtype)
+        dtype, shape = np.dtype(dtype), (num_envs, *shape)
         offset = -(-offset // 8) * 8  # 8-byte aligned
-        layout[name] = (offset, dtype, (num_envs, *shape))
-        offset += dtype.itemsize * num_envs * int(np.prod(shape))
+        size = dtype.itemsize * math.prod(shape)
+        layout.append((name, slice(offset, offset + size), dtype, shape))
+        offset += size
     return layout, offset
 
 
-def _views(block, num_envs: int) -> dict[str, np.ndarray]:
-    """The step fields as arrays over a block of bytes (a RawArray or a numpy copy of one)."""
-    layout, _ = _layout(num_envs)
-    return {
-        name: np.frombuffer(block, dtype, count=int(np.prod(shape)), offset=offset).reshape(shape)
-        for name, (offset, dtype, shape) in layout.items()
-    }
+def _views(block: np.ndarray, layout) -> dict[str, np.ndarray]:
+    """The step fields as arrays over a uint8 block (slicing a numpy array: ~1 us a field, where
+    np.frombuffer on the RawArray itself costs ~10)."""
+    return {name: block[rng].view(dtype).reshape(shape) for name, rng, dtype, shape in layout}
 
 
 def _rotated(values, first: int):
@@ -90,7 +89,8 @@ def _worker(conn, rows: slice, num_envs: int, sim_kwargs: dict, actions, outputs
     try:
         sim = BatchSim(rows.stop - rows.start, **sim_kwargs)
         w = np.frombuffer(actions, np.float64)[rows]
-        out = {name: array[rows] for name, array in _views(outputs, num_envs).items()}
+        block = np.frombuffer(outputs, np.uint8)
+        out = {name: array[rows] for name, array in _views(block, _layout(num_envs)[0]).items()}
         conn.send(None)
         while True:
             command, arg = conn.recv()
@@ -154,9 +154,11 @@ class ParallelBatchSim:
             tracks = [tracks]
         bounds = np.linspace(0, n, w + 1).astype(int)
         self._shards = [slice(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
+        self._layout, size = _layout(n)
         self._actions = mp.RawArray("d", n)  # float64 angular velocities, rad/s
-        self._outputs = mp.RawArray("B", _layout(n)[1])
+        self._outputs = mp.RawArray("B", size)
         self._w = np.frombuffer(self._actions, np.float64)
+        self._block = np.frombuffer(self._outputs, np.uint8)
         ctx = mp.get_context("spawn")
         seeds = np.random.SeedSequence(seed).spawn(w)
         self._conns, self._processes = [], []
@@ -184,7 +186,7 @@ class ParallelBatchSim:
         """
         seeds = [None] * self.workers if seed is None else np.random.SeedSequence(seed).spawn(self.workers)
         self._send([("reset", s) for s in seeds])
-        return _views(self._outputs, self.num_envs)["obs"].copy()
+        return _views(self._block, self._layout)["obs"].copy()
 
     def step(self, angular_velocity_rad_s):
         """BatchSim.step for all N robots: w (N,) rad/s (or one value for all) -> (obs, reward,
@@ -192,7 +194,7 @@ class ParallelBatchSim:
         self._w[:] = angular_velocity_rad_s  # raises here on a bad shape, before any worker moves
         self._send([("step", None)] * self.workers)
         # One copy of the whole output block: the caller's arrays outlive the next step.
-        fields = _views(np.frombuffer(self._outputs, np.uint8).copy(), self.num_envs)
+        fields = _views(self._block.copy(), self._layout)
         info = {name: fields[name] for name, _, _ in STEP_FIELDS[4:]}
         return fields["obs"], fields["reward"], fields["terminated"], fields["truncated"], info
 
