@@ -6,11 +6,13 @@ then the same for the process-parallel core (ParallelBatchSim, WORKERS processes
 to shard). Prints the median and the best of several timed runs, and the load average before each
 part: the parallel core needs WORKERS free cores.
 
-    python benches/bench_sim_batched.py
+    python benches/bench_sim_batched.py          # all sizes
+    python benches/bench_sim_batched.py 4096     # only these sizes (and the VectorEnv at 4096)
 """
 
 import os
 import statistics
+import sys
 import time
 
 import gymnasium as gym
@@ -21,7 +23,7 @@ from offline.parallel import ParallelBatchSim
 from offline.sim import BatchSim
 from onboard.pursuit import pursuit_angular_velocity
 
-SIZES = (1, 64, 1024, 4096)
+SIZES = tuple(int(a) for a in sys.argv[1:]) or (1, 64, 1024, 4096)
 REPEATS, SECONDS = 5, 1.5  # timed runs per figure, and the least time each run takes
 WORKERS = 2
 
@@ -82,7 +84,7 @@ def main() -> None:
         report(f"BatchSim N={n:5d}, pursuit baseline", time_sim(n, "pursuit"))
     report("VectorEnv (gymnasium) N= 4096, random", time_vector_env(4096))
     print_load()
-    for n in SIZES[1:]:
+    for n in (n for n in SIZES if n >= WORKERS):
         report(f"ParallelBatchSim x{WORKERS} N={n:5d}, random steering", time_sim(n, "random", WORKERS))
         report(f"ParallelBatchSim x{WORKERS} N={n:5d}, pursuit baseline", time_sim(n, "pursuit", WORKERS))
     report(f"VectorEnv (gymnasium) x{WORKERS} N= 4096, random", time_vector_env(4096, WORKERS))
