@@ -9,8 +9,10 @@ pipe round trip, ~60-70 us with one core busy; events measured ~55 us, a Barrier
 pipes also report a dead worker instead of hanging).
 
 Shared memory is multiprocessing.RawArray: anonymous (its file is unlinked at creation), so nothing
-is left in /dev/shm whatever happens to the processes. Workers are spawned, not forked, so a parent
-that holds threads (torch) is safe.
+is left in /dev/shm whatever happens to the processes. Workers come from multiprocessing's fork
+server, a clean single-threaded process that has imported this module once: cheaper than spawning
+(no interpreter start and imports per worker) and, unlike forking the caller, safe when the caller
+holds threads (torch).
 
 Results: each robot keeps its own track and start assignment (robot i races tracks[i % len(tracks)]
 and starts at starts[i % len(starts)], as in one BatchSim), and shard k's generator is seeded with
@@ -159,7 +161,8 @@ class ParallelBatchSim:
         self._outputs = mp.RawArray("B", size)
         self._w = np.frombuffer(self._actions, np.float64)
         self._block = np.frombuffer(self._outputs, np.uint8)
-        ctx = mp.get_context("spawn")
+        ctx = mp.get_context("forkserver")
+        ctx.set_forkserver_preload([__name__])  # numpy and the simulator, imported once by the server
         seeds = np.random.SeedSequence(seed).spawn(w)
         self._conns, self._processes = [], []
         for k, rows in enumerate(self._shards):
