@@ -2,11 +2,14 @@
 
 One numpy BatchSim is single-threaded and bound by memory traffic, so a second core only helps from a
 second process. ParallelBatchSim(num_envs, workers=W, **BatchSim keywords) splits the robots into W
-contiguous shards; worker process k owns a BatchSim of shard k's robots. A step writes the actions
-into shared memory, wakes every worker through its pipe, and waits for each to write its rows of the
-results into a shared output block; it costs the slowest shard's step plus the synchronisation (a
-pipe round trip, ~60-70 us with one core busy; events measured ~55 us, a Barrier ~150 us, and only
-pipes also report a dead worker instead of hanging).
+contiguous shards, each owned by a BatchSim in its own process: shard 0 in the calling process, shards
+1..W-1 in W-1 worker processes. A step writes the actions into shared memory, wakes every worker
+through its pipe, steps shard 0, and waits for each worker to have written its rows of the results
+into a shared output block; it costs the slowest shard's step plus the synchronisation. Stepping
+shard 0 in the caller instead of in a third process keeps W busy processes on W cores (at N = 4096 on
+the quiet 2-core machine 1.0-1.3 M env-steps/s against 0.84-1.04 M, paired runs). Pipes, because a round
+trip measured cheapest (72 us to two workers and back on the quiet machine; events 190 us, a Barrier
+410 us) and a dead worker reads as end of file instead of a hang.
 
 Shared memory is multiprocessing.RawArray: anonymous (its file is unlinked at creation), so nothing
 is left in /dev/shm whatever happens to the processes. Workers come from multiprocessing's fork
@@ -83,29 +86,41 @@ def _rotated(values, first: int):
     return values[k:] + values[:k]
 
 
-def _worker(conn, rows: slice, num_envs: int, sim_kwargs: dict, actions, outputs) -> None:
-    """One shard: build its BatchSim, then serve ("step" | "reset" | "close", arg) until told to stop.
+class _Shard:
+    """A BatchSim of the robots `rows`, reading its actions from and writing its results into the
+    shared arrays (in the caller for shard 0, in a worker process for the others)."""
+
+    def __init__(self, rows: slice, num_envs: int, sim_kwargs: dict, actions, outputs):
+        self.sim = BatchSim(rows.stop - rows.start, **sim_kwargs)
+        self.w = np.frombuffer(actions, np.float64)[rows]
+        block = np.frombuffer(outputs, np.uint8)
+        self.out = {name: array[rows] for name, array in _views(block, _layout(num_envs)[0]).items()}
+
+    def run(self, command: str, arg) -> None:
+        out = self.out
+        if command == "reset":
+            out["obs"][:] = self.sim.reset(seed=arg)
+            return
+        obs, r, terminated, truncated, info = self.sim.step(self.w)
+        out["obs"][:], out["reward"][:] = obs, r
+        out["terminated"][:], out["truncated"][:] = terminated, truncated
+        for name, _, _ in STEP_FIELDS[4:]:
+            out[name][:] = info[name]
+
+
+def _worker(conn, *shard_args) -> None:
+    """A worker process: build its shard, then run ("step" | "reset" | "close", arg) until told to stop.
 
     Each command is answered by None when done or by ("error", exception, traceback text).
     """
     try:
-        sim = BatchSim(rows.stop - rows.start, **sim_kwargs)
-        w = np.frombuffer(actions, np.float64)[rows]
-        block = np.frombuffer(outputs, np.uint8)
-        out = {name: array[rows] for name, array in _views(block, _layout(num_envs)[0]).items()}
+        shard = _Shard(*shard_args)
         conn.send(None)
         while True:
             command, arg = conn.recv()
             if command == "close":
                 return
-            if command == "reset":
-                out["obs"][:] = sim.reset(seed=arg)
-            else:
-                obs, r, terminated, truncated, info = sim.step(w)
-                out["obs"][:], out["reward"][:] = obs, r
-                out["terminated"][:], out["truncated"][:] = terminated, truncated
-                for name, _, _ in STEP_FIELDS[4:]:
-                    out[name][:] = info[name]
+            shard.run(command, arg)
             conn.send(None)
     except (EOFError, KeyboardInterrupt):  # the parent is gone or interrupted: nothing to report to
         return
@@ -130,13 +145,14 @@ def _shutdown(processes, conns) -> None:
 
 
 class ParallelBatchSim:
-    """BatchSim's reset and step for num_envs robots, sharded over `workers` processes.
+    """BatchSim's reset and step for num_envs robots, sharded over `workers` processes (this one and
+    workers - 1 worker processes).
 
     Keywords are BatchSim's (tracks, starts, track_noise, camera, width, max_steps, seed, autoreset,
     track_assignment). Returns the same arrays as BatchSim (fresh ones each call, robots in order).
     Use as a context manager or call close(); the workers also stop when it is garbage collected or
-    the interpreter exits. A worker's exception is raised here, with the worker's traceback as a note,
-    after which the simulator is closed.
+    the interpreter exits. An exception in any shard is raised here (a worker's with its traceback as
+    a note), after which the simulator is closed.
     """
 
     def __init__(
@@ -164,23 +180,28 @@ class ParallelBatchSim:
         ctx = mp.get_context("forkserver")
         ctx.set_forkserver_preload([__name__])  # numpy and the simulator, imported once by the server
         seeds = np.random.SeedSequence(seed).spawn(w)
+        shard_args = [
+            (rows, n, dict(sim_kwargs, seed=seeds[k], tracks=_rotated(tracks, rows.start),
+                           starts=_rotated(starts, rows.start)), self._actions, self._outputs)
+            for k, rows in enumerate(self._shards)
+        ]
         self._conns, self._processes = [], []
-        for k, rows in enumerate(self._shards):
+        for k in range(1, w):
             parent_end, child_end = ctx.Pipe()
-            kwargs = dict(sim_kwargs, seed=seeds[k], tracks=_rotated(tracks, rows.start))
-            kwargs["starts"] = _rotated(starts, rows.start)
             process = ctx.Process(
-                target=_worker,
-                args=(child_end, rows, n, kwargs, self._actions, self._outputs),
-                name=f"racer-sim-{k}",
-                daemon=True,
+                target=_worker, args=(child_end, *shard_args[k]), name=f"racer-sim-{k}", daemon=True
             )
             process.start()
             child_end.close()  # the worker holds the only other end: its death reads as EOF here
             self._conns.append(parent_end)
             self._processes.append(process)
         self._finalizer = weakref.finalize(self, _shutdown, self._processes, self._conns)
-        self._wait()  # every BatchSim built
+        try:
+            self._local = _Shard(*shard_args[0])  # built while the workers build theirs
+        except Exception:
+            self.close()
+            raise
+        self._wait()
 
     def reset(self, seed: int | None = None) -> np.ndarray:
         """Start a new episode on every robot; shard k reseeds with SeedSequence(seed).spawn(W)[k].
@@ -188,14 +209,16 @@ class ParallelBatchSim:
         Returns obs (N, 12) float32.
         """
         seeds = [None] * self.workers if seed is None else np.random.SeedSequence(seed).spawn(self.workers)
-        self._send([("reset", s) for s in seeds])
+        self._send([("reset", s) for s in seeds[1:]])
+        self._run_local("reset", seeds[0])
         return _views(self._block, self._layout)["obs"].copy()
 
     def step(self, angular_velocity_rad_s):
         """BatchSim.step for all N robots: w (N,) rad/s (or one value for all) -> (obs, reward,
         terminated, truncated, info), each of N rows."""
         self._w[:] = angular_velocity_rad_s  # raises here on a bad shape, before any worker moves
-        self._send([("step", None)] * self.workers)
+        self._send([("step", None)] * (self.workers - 1))
+        self._run_local("step", None)
         # One copy of the whole output block: the caller's arrays outlive the next step.
         fields = _views(self._block.copy(), self._layout)
         info = {name: fields[name] for name, _, _ in STEP_FIELDS[4:]}
@@ -212,6 +235,7 @@ class ParallelBatchSim:
         self.close()
 
     def _send(self, commands) -> None:
+        """commands[k - 1] to worker k (their answers are collected by _run_local)."""
         if not self._finalizer.alive:
             raise RuntimeError("ParallelBatchSim is closed")
         for conn, command in zip(self._conns, commands, strict=True):
@@ -219,17 +243,25 @@ class ParallelBatchSim:
                 conn.send(command)
             except BrokenPipeError:  # a dead worker: _wait reports it
                 pass
+
+    def _run_local(self, command: str, arg) -> None:
+        """Shard 0's part of a command, then the workers' answers."""
+        try:
+            self._local.run(command, arg)
+        except Exception:
+            self.close()  # the workers finish the command, then read the close
+            raise
         self._wait()
 
     def _wait(self) -> None:
         """Every worker's answer; the first failure closes the simulator and is raised."""
         failure = None
-        for k, conn in enumerate(self._conns):
+        for k, (conn, process) in enumerate(zip(self._conns, self._processes, strict=True), start=1):
             try:
                 answer = conn.recv()
             except (EOFError, ConnectionResetError):
-                self._processes[k].join(WORKER_JOIN_S)
-                code = self._processes[k].exitcode
+                process.join(WORKER_JOIN_S)
+                code = process.exitcode
                 answer = ("error", RuntimeError(f"simulator worker {k} died (exit code {code})"), None)
             if answer is not None and failure is None:
                 failure = (k, *answer[1:])

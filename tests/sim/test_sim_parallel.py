@@ -1,13 +1,14 @@
 """The process-parallel batched core: same results as BatchSim, seeding, lifecycle, errors."""
 
 import gc
+import multiprocessing
 import os
 
 import gymnasium as gym
 import numpy as np
 import pytest
 
-import offline  # noqa: F401  (registers the environments)
+import offline.parallel  # also registers the environments
 from offline.parallel import ParallelBatchSim
 from offline.sim import BatchSim, CameraModel
 from offline.track import TrackSpecError
@@ -88,16 +89,24 @@ def test_close_context_manager_and_garbage_collection_stop_the_workers_and_leave
     assert shm_entries() <= before
 
 
-def test_a_worker_error_is_raised_once_and_closes_the_simulator():
+def test_an_error_in_any_shard_is_raised_once_and_closes_the_simulator(monkeypatch):
+    with pytest.raises(TrackSpecError, match="zig"):  # every shard refuses it; no worker is left behind
+        ParallelBatchSim(4, workers=2, tracks=["90,zig"])
+    assert not multiprocessing.active_children()
+    # Only the worker sees the bad spec: the caller's shard 0 (here) builds a good track, while the
+    # worker process imports the real BatchSim.
+    real = offline.parallel.BatchSim
+    monkeypatch.setattr(offline.parallel, "BatchSim", lambda n, tracks, **kw: real(n, tracks=["left"], **kw))
     with pytest.raises(TrackSpecError, match="zig") as caught:
         ParallelBatchSim(4, workers=2, tracks=["90,zig"])
-    assert any("simulator worker" in note for note in caught.value.__notes__)
+    assert any("in simulator worker 1 (robots 2-3)" in note for note in caught.value.__notes__)
+    monkeypatch.undo()
     with ParallelBatchSim(4, workers=2, tracks=["left"]) as sim:
         sim.reset()
         with pytest.raises(ValueError, match="broadcast"):  # refused before any worker moves
             sim.step(np.zeros(5))
         sim.step(np.zeros(4))
-        sim._processes[1].kill()
+        sim._processes[0].kill()
         with pytest.raises(RuntimeError, match="worker 1 died"):
             sim.step(np.zeros(4))
         assert not any(p.is_alive() for p in sim._processes)
