@@ -368,11 +368,13 @@ class BatchSim:
             "final_obs": obs.copy(),
         }
         ended = terminated | truncated
+        # This step's obs becomes the simulator's own before any reset writes first observations into
+        # it: the array returned by the previous step belongs to the caller and must not change.
+        self._obs = obs
         if self.autoreset:
             rows = np.flatnonzero(ended)
             if rows.size:
                 self._reset_rows(rows)
-                obs[rows] = self._obs[rows]
         else:
             newly = ended & ~self._done
             if newly.any():
@@ -383,7 +385,6 @@ class BatchSim:
                 f_obs[newly], f_term[newly], f_trunc[newly] = obs[newly], terminated[newly], truncated[newly]
                 self._final_progress[newly] = progress[newly]
                 self._done |= newly
-        self._obs = obs
         return obs, r, terminated, truncated, info
 
     # --- episodes -------------------------------------------------------------------------------

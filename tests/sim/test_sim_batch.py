@@ -73,6 +73,19 @@ def test_autoreset_returns_the_next_first_obs_and_keeps_the_last_in_info():
     assert (info["episode_steps"] == 1).all()
 
 
+def test_a_step_never_changes_the_arrays_an_earlier_step_returned():
+    # A replay buffer keeps (obs, action, reward, next obs): the previous step's obs must still be the
+    # state the action was taken in after the next step auto-resets that robot.
+    sim = BatchSim(2, tracks=["straight"], starts="C", max_steps=5, seed=0)
+    sim.reset()
+    for _ in range(4):
+        before, *_ = sim.step(np.zeros(2))
+    kept = before.copy()
+    _, _, _, trunc, info = sim.step(np.zeros(2))
+    assert trunc.all()
+    np.testing.assert_array_equal(before, kept)
+
+
 def test_episode_reward_sums_the_episode():
     sim = BatchSim(2, tracks=["left"], starts="C", seed=0)
     sim.reset()
