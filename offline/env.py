@@ -53,13 +53,8 @@ def action_space(discrete: bool) -> gym.spaces.Space:
 
 def angular_velocity(action, discrete: bool) -> np.ndarray:
     """Actions (N,) indices or (N, 1) / (N,) normalised values -> angular velocity (N,) rad/s."""
-    if discrete:
-        return _DQN_W_RAD_S[np.asarray(action, dtype=np.int64).reshape(-1)]
-    a = np.asarray(action, dtype=np.float64).reshape(-1)
-    return np.minimum(np.maximum(a, -1.0), 1.0) * C.TD3_MAX_ANGULAR_VELOCITY  # np.clip, without its overhead
-
-
-_DQN_W_RAD_S = np.asarray(C.DQN_ANGULAR_VELOCITIES)  # action index -> angular velocity, made once
+    flat = np.asarray(action).reshape(-1)
+    return C.dqn_angular_velocity(flat) if discrete else C.td3_angular_velocity(flat)
 
 
 class _SimSettings:

@@ -15,6 +15,8 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from onboard.errors import ConfigError
 
 # --- units and rate -------------------------------------------------------------------------------
@@ -52,6 +54,18 @@ MAX_EPISODE_STEPS = 2000  # truncation in simulation
 DQN_ANGULAR_VELOCITIES = (0.2, -0.2)
 # TD3: normalised action a in [-1, 1] -> a * TD3_MAX_ANGULAR_VELOCITY rad/s.
 TD3_MAX_ANGULAR_VELOCITY = 0.4
+_DQN_TABLE_RAD_S = np.asarray(DQN_ANGULAR_VELOCITIES)  # made once: the single env calls this per step
+
+
+def td3_angular_velocity(actions, max_rad_s: float = TD3_MAX_ANGULAR_VELOCITY) -> np.ndarray:
+    """TD3 normalised actions (N,), clipped to [-1, 1] -> angular velocity (N,) rad/s."""
+    a = np.asarray(actions, dtype=np.float64)
+    return np.minimum(np.maximum(a, -1.0), 1.0) * max_rad_s  # np.clip, without its overhead
+
+
+def dqn_angular_velocity(indices, table_rad_s=_DQN_TABLE_RAD_S) -> np.ndarray:
+    """DQN action indices (N,) -> angular velocity (N,) rad/s: table_rad_s[index]."""
+    return np.asarray(table_rad_s, dtype=np.float64)[np.asarray(indices, dtype=np.int64)]
 
 
 # --- the policy file's contract (ONNX metadata_props) ----------------------------------------------

@@ -84,9 +84,8 @@ class Policy:
         """Angular velocity, rad/s, (N,) float64: TD3 a * max; DQN the table entry of argmax Q."""
         out = self.outputs(state)
         if self.contract.algorithm == "td3":
-            return np.clip(out[:, 0].astype(np.float64), -1.0, 1.0) * self.contract.max_angular_velocity_rad_s
-        table = np.asarray(self.contract.angular_velocities_rad_s, dtype=np.float64)
-        return table[np.argmax(out, axis=1)]
+            return C.td3_angular_velocity(out[:, 0], self.contract.max_angular_velocity_rad_s)
+        return C.dqn_angular_velocity(np.argmax(out, axis=1), self.contract.angular_velocities_rad_s)
 
 
 class PursuitPolicy:

@@ -94,9 +94,7 @@ def build_policy(config: DQNConfig) -> QNetwork:
     return QNetwork(tuple(config.hidden), config.obs_scaling, config.mirror_symmetric)
 
 
-def angular_velocity(actions: np.ndarray) -> np.ndarray:
-    """Action indices (N,) -> angular velocity, rad/s (the contract's mapping)."""
-    return np.asarray(C.DQN_ANGULAR_VELOCITIES, dtype=np.float64)[np.asarray(actions, dtype=np.int64)]
+angular_velocity = C.dqn_angular_velocity  # action indices (N,) -> rad/s, the contract's mapping
 
 
 # --- the agent ----------------------------------------------------------------------------------------

@@ -126,9 +126,7 @@ def build_policy(config: TD3Config) -> Actor:
     return Actor(tuple(config.actor_hidden), config.obs_scaling, config.mirror_symmetric)
 
 
-def angular_velocity(actions: np.ndarray) -> np.ndarray:
-    """Normalised actions (N,) in [-1, 1] -> angular velocity, rad/s (the contract's mapping)."""
-    return np.asarray(actions, dtype=np.float64) * C.TD3_MAX_ANGULAR_VELOCITY
+angular_velocity = C.td3_angular_velocity  # normalised actions (N,) -> rad/s, the contract's mapping
 
 
 # --- the agent ----------------------------------------------------------------------------------------
