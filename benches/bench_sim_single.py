@@ -1,20 +1,25 @@
 """Steps per second of one simulated robot through the Gymnasium API (gymnasium.make, all wrappers).
 
 Random actions from the action space (episodes end often, so resets are included) and the pursuit
-baseline (long episodes). Prints the median and the best of several timed runs.
+baseline (long episodes). Prints the median and the best of several timed runs, then the cost of
+one call of the state and pair functions the robot shares (onboard/state.py) on one robot's
+detections: the floor under a single-env step.
 
     python benches/bench_sim_single.py
 """
 
 import statistics
 import time
+import timeit
 
 import gymnasium as gym
 import numpy as np
 
 import offline  # noqa: F401  (registers the environments)
+from offline.sim import BatchSim
 from onboard.contract import TD3_MAX_ANGULAR_VELOCITY
 from onboard.pursuit import pursuit_angular_velocity
+from onboard.state import build_state, find_pair
 
 STEPS, REPEATS = 2000, 5
 
@@ -59,6 +64,15 @@ def main() -> None:
         ("ArucoTrack-v0, pursuit baseline", time_pursuit()),
     ):
         print(f"{name:40s} median {statistics.median(rates):8.0f} steps/s   best {max(rates):8.0f} steps/s")
+
+    # The detections one simulated robot hands the state functions each step (int16 ids, float32).
+    sim = BatchSim(1, tracks=["0,90"], starts="C", seed=0)
+    sim.reset()
+    ids, x, z, valid, _ = sim._detect(slice(None))  # (1, K) each
+    for name, call in (("build_state", lambda: build_state(ids, x, z, valid)),
+                       ("find_pair", lambda: find_pair(ids, x, z, valid))):
+        per_call = min(timeit.repeat(call, number=2000, repeat=REPEATS)) / 2000
+        print(f"{name + ', one robot':40s} {per_call * 1e6:8.1f} us per call (best of {REPEATS})")
 
 
 if __name__ == "__main__":
