@@ -17,6 +17,9 @@ Suites (``--suite``, default ``all`` unless ``--track`` is given):
   STRESS below).
 - ``--track SPEC`` (repeatable): any track spec of offline/track.py from every start.
 
+``--suite`` is repeatable and takes comma lists (``--suite segments,oval``); suites run in the order
+given, each once.
+
 Each suite runs once per track-noise setting (``--noise``). Every table reports Finish % (share of
 episodes that saw the finish marker), AVG Distance % (mean completion: the fraction of pair midpoints
 passed, 100 % on a finish), jitter (mean |w_t - w_(t-1)| per step, rad/s, over all steps of the
@@ -286,12 +289,27 @@ def markdown(result: dict) -> str:
     return "\n".join(lines)
 
 
+SUITES = ("segments", "oval", "stress")
+
+
+def suite_names(values: list[str]) -> list[str]:
+    """--suite values (each a name or a comma list; 'all' = every suite) -> suites in order, each once."""
+    names: list[str] = []
+    for value in values:
+        for name in value.split(","):
+            name = name.strip()
+            if name not in (*SUITES, "all"):
+                raise ConfigError(f"unknown suite {name!r}: use {', '.join(SUITES)} or all")
+            names += [s for s in (SUITES if name == "all" else (name,)) if s not in names]
+    return names
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     accept_track_specs(parser)
     parser.add_argument("policy", help="an ONNX policy file, or 'pursuit' for the baseline")
-    parser.add_argument("--suite", choices=("segments", "oval", "stress", "all"),
-                        help="segments, oval, stress or all (segments + oval + stress); default: all, "
-                             "or none when --track is given")
+    parser.add_argument("--suite", action="append", default=[], metavar="NAME[,NAME]",
+                        help="segments, oval, stress or all (segments + oval + stress); repeatable, or a "
+                             "comma list; default: all, or none when --track is given")
     parser.add_argument("--track", action="append", default=[], metavar="SPEC",
                         help="also evaluate this track spec from every start (repeatable)")
     parser.add_argument("--noise", choices=tuple(NOISE_SETTINGS), default="both",
@@ -316,8 +334,7 @@ def run(args: argparse.Namespace) -> int:
     for name, value in (("--detection-noise", args.detection_noise), ("--dropout", args.dropout)):
         if value is not None and not 0 <= value < 1:
             raise ConfigError(f"{name} must lie in [0, 1), got {value}")
-    suite = args.suite or ("all" if not args.track else None)
-    suites = ["segments", "oval", "stress"] if suite == "all" else [suite] if suite else []
+    suites = suite_names(args.suite or ([] if args.track else ["all"]))
     if args.track:
         from offline.track import parse_spec
 

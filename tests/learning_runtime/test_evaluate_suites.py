@@ -74,6 +74,7 @@ def test_racer_evaluate_writes_json_and_markdown(tmp_path, capsys):
     (["--track", "0,spiral"], "bad segment 'spiral'"),
     (["--track", "0", "--camera", "pinhole"], "unknown camera preset 'pinhole'"),
     (["--track", "0", "--dropout", "1.5"], r"--dropout must lie in \[0, 1\)"),
+    (["--suite", "oval,ovals"], "unknown suite 'ovals'"),
 ])
 def test_racer_evaluate_refuses_bad_options_in_one_line(argv, message, capsys):
     assert racer(["evaluate", "pursuit", *argv]) != 0
@@ -81,6 +82,15 @@ def test_racer_evaluate_refuses_bad_options_in_one_line(argv, message, capsys):
     assert len(err.splitlines()) == 1
     assert err.startswith("racer evaluate: error:")
     assert re.search(message, err)
+
+
+def test_suite_is_repeatable_and_takes_comma_lists(tmp_path):
+    out = tmp_path / "r.json"
+    base = ["evaluate", "pursuit", "--noise", "off", "--runs", "1", "--json", str(out)]
+    assert racer([*base, "--suite", "oval", "--suite", "segments,oval", "--track", "0"]) == 0
+    assert list(json.loads(out.read_text())["suites"]) == ["oval", "segments", "track"]
+    assert racer([*base, "--suite", "stress,all"]) == 0
+    assert list(json.loads(out.read_text())["suites"]) == ["stress", "segments", "oval"]
 
 
 def test_segments_suite_runs_the_169_tracks_and_splits_them_by_turn_direction():
