@@ -12,7 +12,8 @@
 
 Observation: Box (12,) float32, (x, z) of the 6 markers nearest in z, bounds from onboard/contract.py.
 Reward: a Python float; terminated / truncated Python bools; info holds Python scalars: finished,
-crashed, lost, progress, deviation, has_pair, theta, episode_steps, episode_reward.
+crashed, lost, progress, deviation, has_pair, theta, episode_steps, episode_reward. The single envs'
+reset info holds has_pair and theta of the first observation (what the pursuit baseline steers by).
 
 Constructor keywords (both): track (a spec, a list of specs of which each episode races a random
 one, or None for two random segments per episode), noise (track noise), camera (preset name or
@@ -131,7 +132,8 @@ class ArucoTrackEnv(gym.Env):
         super().reset(seed=seed)
         self._sim = self._settings.sim(1, options)
         obs = self._sim.reset(seed=int(self.np_random.integers(2**63 - 1)))
-        return obs[0], {}
+        has_pair, theta = self._sim.observed_pair()
+        return obs[0], {"has_pair": bool(has_pair[0]), "theta": float(theta[0])}
 
     def step(self, action):
         obs, r, terminated, truncated, info = self._sim.step(angular_velocity(action, self.discrete))

@@ -133,8 +133,7 @@ def run_batch(policy, episodes: list[Episode], *, noise: bool, condition: Condit
         autoreset=False,
     )
     obs = sim.reset(seed=seed)
-    # reset() returns only the state: the pursuit baseline drives its first step straight on.
-    theta, has_pair = np.zeros(n), np.ones(n, dtype=bool)
+    has_pair, theta = sim.observed_pair()
     done = np.zeros(n, dtype=bool)
     finished = np.zeros(n, dtype=bool)
     progress = np.zeros(n)

@@ -268,6 +268,8 @@ class BatchSim:
         self._latency = self.camera.latency_steps
         self._history = None  # detections of the last latency_steps steps, when latency > 0
         self._obs = np.zeros((n, C.OBS_SIZE), dtype=np.float32)
+        self._has_pair = np.zeros(n, dtype=bool)  # the marker pair in self._obs's detections
+        self._theta = np.zeros(n)
 
     # --- public ---------------------------------------------------------------------------------
     @property
@@ -290,6 +292,12 @@ class BatchSim:
         ids = self._ids[robot, keep].astype(np.int64)
         xy = np.stack([self._mx[robot, keep], self._my[robot, keep]], axis=1)
         return ids, xy, np.arctan2(self._ny[robot, keep], self._nx[robot, keep])
+
+    def observed_pair(self) -> tuple[np.ndarray, np.ndarray]:
+        """(has_pair (N,) bool, theta (N,) rad) of the observations the last reset or step returned,
+        after an auto-reset those of the new episode's first one: what the pursuit baseline steers by
+        (a step's info holds the same for the observation it returns, or for its final one)."""
+        return self._has_pair.copy(), self._theta.copy()
 
     def set_poses(self, poses) -> None:
         """Place the robots at poses (N, 3) x, y, yaw (world units / rad) without starting new episodes."""
@@ -371,6 +379,7 @@ class BatchSim:
         # This step's obs becomes the simulator's own before any reset writes first observations into
         # it: the array returned by the previous step belongs to the caller and must not change.
         self._obs = obs
+        self._has_pair, self._theta = has_pair.copy(), theta.copy()
         if self.autoreset:
             rows = np.flatnonzero(ended)
             if rows.size:
@@ -439,6 +448,7 @@ class BatchSim:
             for buffer, current in zip(self._history, (ids, x, z, valid), strict=True):
                 buffer[:, rows] = current
         self._obs[rows] = build_state(ids, x, z, valid)
+        self._has_pair[rows], _, _, self._theta[rows], _, _ = find_pair(ids, x, z, valid)
 
     # --- motion and the centre line -------------------------------------------------------------
     def _move(self, w: np.ndarray, v_step) -> None:

@@ -38,6 +38,7 @@ def test_returns_are_python_scalars_and_episodes_end():
     env = gym.make("racer/ArucoTrack-v0", track="straight", start="C")
     obs, info = env.reset(seed=0)
     assert obs.dtype == np.float32 and env.observation_space.contains(obs)
+    assert info["has_pair"] is True and type(info["theta"]) is float  # the pursuit baseline's input
     for _ in range(300):
         obs, r, term, trunc, info = env.step(np.zeros(1, np.float32))
         assert type(r) is float and type(term) is bool and type(trunc) is bool

@@ -6,6 +6,7 @@ import pytest
 from offline.sim import BatchSim
 from onboard import contract as C
 from onboard.pursuit import pursuit_angular_velocity
+from onboard.state import find_pair
 
 
 def test_turns_toward_the_midpoint_clipped_and_straight_without_a_pair():
@@ -18,7 +19,7 @@ def test_turns_toward_the_midpoint_clipped_and_straight_without_a_pair():
 def test_pursuit_finishes_single_segments_from_all_three_starts(spec):
     sim = BatchSim(3, tracks=[spec], starts=["L", "C", "R"], seed=0, autoreset=False)
     sim.reset()
-    theta, has_pair = np.zeros(3), np.zeros(3, bool)
+    has_pair, theta = sim.observed_pair()
     ended = np.zeros(3, bool)
     for _ in range(C.MAX_EPISODE_STEPS):
         _, _, term, trunc, info = sim.step(pursuit_angular_velocity(theta, has_pair))
@@ -47,3 +48,25 @@ def test_the_oval_lap_starts_clear_of_its_end_and_finishes_after_a_whole_lap():
     assert (info["progress"] == 1.0).all()
     lap = sim.track(0).length - sim.camera.max_range  # the finish comes into range 8 units before it
     assert (steps * 0.1 > 0.95 * lap).all()
+
+
+def test_observed_pair_is_that_of_the_returned_observation_also_after_an_auto_reset():
+    sim = BatchSim(6, tracks=["0x3", "-30x4"], starts=["L", "C", "R"], seed=0)
+    sim.reset()
+    has_pair, theta = sim.observed_pair()
+    expected = find_pair(*sim.detect())  # no detection noise: the same detections as the reset's
+    np.testing.assert_array_equal(has_pair, expected[0])
+    np.testing.assert_allclose(theta, expected[3], rtol=1e-6)  # detect() widens float32 to float64
+    assert has_pair.all() and theta[0] > 0 > theta[2]  # from the left start the midpoint lies right
+    restarted = 0
+    for _ in range(200):
+        _, _, term, trunc, info = sim.step(pursuit_angular_velocity(theta, has_pair))
+        has_pair, theta = sim.observed_pair()
+        ended = term | trunc
+        np.testing.assert_array_equal(has_pair[~ended], info["has_pair"][~ended])
+        np.testing.assert_array_equal(theta[~ended], info["theta"][~ended])
+        first = find_pair(*sim.detect())
+        np.testing.assert_array_equal(has_pair, first[0])
+        np.testing.assert_allclose(theta, first[3], rtol=1e-6)
+        restarted += ended.sum()
+    assert restarted >= 6  # short tracks: every robot began new episodes along the way
