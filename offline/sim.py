@@ -270,6 +270,24 @@ class BatchSim:
         self._obs = np.zeros((n, C.OBS_SIZE), dtype=np.float32)
         self._has_pair = np.zeros(n, dtype=bool)  # the marker pair in self._obs's detections
         self._theta = np.zeros(n)
+        # When a reset draws nothing at random (no track noise, no detection noise or dropout, no
+        # latency), the first view from a start is the same every episode: it is worked out once per
+        # track and start and copied from then on (at N = 2048 the resets of a step otherwise cost
+        # about a fifth of it: ~150 numpy calls on a few rows).
+        self._first_views = None
+        cam = self.camera
+        if not (self.track_noise or cam.noise_per_unit or cam.dropout or self._latency):
+            t = len(self._bank.specs)
+            self._first_views = {
+                "known": np.zeros((t, 3), dtype=bool),
+                "obs": np.zeros((t, 3, C.OBS_SIZE), dtype=np.float32),
+                "has_pair": np.zeros((t, 3), dtype=bool),
+                "theta": np.zeros((t, 3)),
+                "vertex": np.zeros((t, 3), dtype=np.int64),
+                "piece": np.zeros((t, 3), dtype=np.int64),
+                "s": np.zeros((t, 3)),
+                "deviation": np.zeros((t, 3)),
+            }
 
     # --- public ---------------------------------------------------------------------------------
     @property
@@ -434,6 +452,24 @@ class BatchSim:
         self._bottom[rows] = bank.marker_height[tr] - C.MARKER_SIZE_UNITS / 2.0 - self.camera.height
         self._ids[rows] = bank.marker_ids[tr]
         self._cache_start[rows] = -1
+        if self._first_views is None:
+            self._first_view(rows)
+            return
+        views = self._first_views
+        per_robot = {"obs": self._obs, "has_pair": self._has_pair, "theta": self._theta,
+                     "vertex": self._vertex, "piece": self._piece, "s": self._s, "deviation": self._deviation}
+        known = views["known"][tr, start]
+        if not known.all():  # work these out, then remember them
+            new = ~known
+            self._first_view(rows[new])
+            for name, values in per_robot.items():
+                views[name][tr[new], start[new]] = values[rows[new]]
+            views["known"][tr[new], start[new]] = True
+        for name, values in per_robot.items():
+            values[rows[known]] = views[name][tr[known], start[known]]
+
+    def _first_view(self, rows: np.ndarray) -> None:
+        """Centre-line place, observation and marker pair of robots just placed at their starts."""
         self._follow_centerline(rows)
         ids, x, z, valid, _ = self._detect(rows)
         if self._latency:

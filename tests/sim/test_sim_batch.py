@@ -86,6 +86,29 @@ def test_a_step_never_changes_the_arrays_an_earlier_step_returned():
     np.testing.assert_array_equal(before, kept)
 
 
+def test_remembered_first_views_equal_the_worked_out_ones():
+    # Short tracks from random starts: many resets, most of them of a (track, start) seen before.
+    def run(remember: bool):
+        sim = BatchSim(24, tracks=["0x3", "-60x4", "45@6x3"], track_assignment="random", seed=5)
+        if not remember:
+            sim._first_views = None  # every reset works its first view out
+        sim.reset()
+        rng, trace = np.random.default_rng(1), []
+        for _ in range(300):
+            obs, r, term, trunc, info = sim.step(rng.uniform(-0.4, 0.4, 24))
+            trace.append((obs, r, term, trunc, info["progress"], info["deviation"], *sim.observed_pair(),
+                          sim._vertex.copy(), sim._piece.copy(), sim._s.copy(), sim._deviation.copy()))
+        return trace, sim
+
+    remembered, sim = run(True)
+    assert sim._first_views["known"].sum() == 9  # all 3 tracks x 3 starts met, each worked out once
+    worked_out, _ = run(False)
+    for a, b in zip(remembered, worked_out, strict=True):
+        for x, y in zip(a, b, strict=True):
+            np.testing.assert_array_equal(x, y)
+    assert BatchSim(2, track_noise=True)._first_views is None  # noise draws anew at every reset
+
+
 def test_episode_reward_sums_the_episode():
     sim = BatchSim(2, tracks=["left"], starts="C", seed=0)
     sim.reset()
