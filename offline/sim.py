@@ -576,7 +576,7 @@ class BatchSim:
             overlap = horizontal & vertical
             a_nearer = z[:-o] < z[o:]
             hidden[o:] |= overlap & a_nearer
-            hidden[:-o] |= overlap & ~a_nearer
+            hidden[:-o] |= overlap > a_nearer  # overlap and not a_nearer, in one operation
         visible &= ~hidden
 
         if cam.dropout > 0:
