@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import math
 import multiprocessing as mp
+import time
 import traceback
 import weakref
 from collections.abc import Sequence
@@ -57,6 +58,19 @@ STEP_FIELDS = (
     ("final_obs", np.float32, (C.OBS_SIZE,)),
 )
 WORKER_JOIN_S = 5.0  # how long close() waits for a worker to exit before killing it
+# How long a waiting end polls its pipe before it blocks in recv(): a process blocked in recv() takes
+# ~0.1-0.2 ms to run again after the message arrives on this virtual machine (its idle core sleeps),
+# which is 5-8 % of a step at N = 4096; polling answers within microseconds. Bounded, so that a
+# worker between steps of a slow caller (a training update) gives its core back.
+POLL_BEFORE_BLOCKING_S = 0.002
+
+
+def _receive(conn):
+    """conn.recv(), polling for up to POLL_BEFORE_BLOCKING_S first (a closed pipe polls ready)."""
+    give_up = time.perf_counter() + POLL_BEFORE_BLOCKING_S
+    while not conn.poll(0) and time.perf_counter() < give_up:
+        pass
+    return conn.recv()
 
 
 def _layout(num_envs: int) -> tuple[list[tuple[str, slice, np.dtype, tuple]], int]:
@@ -117,7 +131,7 @@ def _worker(conn, *shard_args) -> None:
         shard = _Shard(*shard_args)
         conn.send(None)
         while True:
-            command, arg = conn.recv()
+            command, arg = _receive(conn)
             if command == "close":
                 return
             shard.run(command, arg)
@@ -258,7 +272,7 @@ class ParallelBatchSim:
         failure = None
         for k, (conn, process) in enumerate(zip(self._conns, self._processes, strict=True), start=1):
             try:
-                answer = conn.recv()
+                answer = _receive(conn)
             except (EOFError, ConnectionResetError):
                 process.join(WORKER_JOIN_S)
                 code = process.exitcode
