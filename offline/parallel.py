@@ -58,10 +58,11 @@ STEP_FIELDS = (
     ("final_obs", np.float32, (C.OBS_SIZE,)),
 )
 WORKER_JOIN_S = 5.0  # how long close() waits for a worker to exit before killing it
-# How long a waiting end polls its pipe before it blocks in recv(): a process blocked in recv() takes
-# ~0.1-0.2 ms to run again after the message arrives on this virtual machine (its idle core sleeps),
-# which is 5-8 % of a step at N = 4096; polling answers within microseconds. Bounded, so that a
-# worker between steps of a slow caller (a training update) gives its core back.
+# How long a waiting end polls its pipe before it blocks in recv(): on this virtual machine a process
+# blocked in recv() is slow to run again once its message arrives (its idle core sleeps); a step's
+# synchronisation costs 0.18-0.24 ms so and 0.06-0.13 ms polling (benches/bench_sim_sync.py), against
+# a step of ~3.5 ms at N = 4096. Bounded, so that a worker between the steps of a slow caller (a
+# training update) gives its core back.
 POLL_BEFORE_BLOCKING_S = 0.002
 
 
