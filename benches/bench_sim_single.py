@@ -3,7 +3,8 @@
 Random actions from the action space (episodes end often, so resets are included) and the pursuit
 baseline (long episodes). Prints the median and the best of several timed runs, then the cost of
 one call of the state and pair functions the robot shares (onboard/state.py) on one robot's
-detections: the floor under a single-env step.
+detections (the floor under a single-env step), of the camera model on one robot, and of
+gymnasium.make's wrappers around an env that does nothing.
 
     python benches/bench_sim_single.py
 """
@@ -57,6 +58,23 @@ def time_pursuit() -> list[float]:
     return rates
 
 
+class NullEnv(gym.Env):
+    """An env that does nothing: what gymnasium.make's wrappers cost a step."""
+
+    observation_space = gym.spaces.Box(-1.0, 1.0, (12,), np.float32)
+    action_space = gym.spaces.Box(-1.0, 1.0, (1,), np.float32)
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        return np.zeros(12, np.float32), {}
+
+    def step(self, action):
+        return np.zeros(12, np.float32), 0.0, False, False, {}
+
+
+gym.register("NullEnv-v0", entry_point=NullEnv)
+
+
 def main() -> None:
     for name, rates in (
         ("ArucoTrack-v0, random actions", time_random("racer/ArucoTrack-v0")),
@@ -69,10 +87,15 @@ def main() -> None:
     sim = BatchSim(1, tracks=["0,90"], starts="C", seed=0)
     sim.reset()
     ids, x, z, valid, _ = sim._detect(slice(None))  # (1, K) each
-    for name, call in (("build_state", lambda: build_state(ids, x, z, valid)),
-                       ("find_pair", lambda: find_pair(ids, x, z, valid))):
+    null_env = gym.make("NullEnv-v0")
+    null_env.reset(seed=0)
+    null_action = np.zeros(1, np.float32)
+    for name, call in (("build_state, one robot", lambda: build_state(ids, x, z, valid)),
+                       ("find_pair, one robot", lambda: find_pair(ids, x, z, valid)),
+                       ("camera model, one robot", lambda: sim._detect(slice(None))),
+                       ("gymnasium.make wrappers, null env step", lambda: null_env.step(null_action))):
         per_call = min(timeit.repeat(call, number=2000, repeat=REPEATS)) / 2000
-        print(f"{name + ', one robot':40s} {per_call * 1e6:8.1f} us per call (best of {REPEATS})")
+        print(f"{name:40s} {per_call * 1e6:8.1f} us per call (best of {REPEATS})")
 
 
 if __name__ == "__main__":
