@@ -274,20 +274,13 @@ class BatchSim:
         # latency), the first view from a start is the same every episode: it is worked out once per
         # track and start and copied from then on (at N = 2048 the resets of a step otherwise cost
         # about a fifth of it: ~150 numpy calls on a few rows).
-        self._first_views = None
+        self._first_views = None  # per (track, start): each of _first_view_state()'s values
         cam = self.camera
         if not (self.track_noise or cam.noise_per_unit or cam.dropout or self._latency):
             t = len(self._bank.specs)
-            self._first_views = {
-                "known": np.zeros((t, 3), dtype=bool),
-                "obs": np.zeros((t, 3, C.OBS_SIZE), dtype=np.float32),
-                "has_pair": np.zeros((t, 3), dtype=bool),
-                "theta": np.zeros((t, 3)),
-                "vertex": np.zeros((t, 3), dtype=np.int64),
-                "piece": np.zeros((t, 3), dtype=np.int64),
-                "s": np.zeros((t, 3)),
-                "deviation": np.zeros((t, 3)),
-            }
+            self._first_known = np.zeros((t, 3), dtype=bool)
+            self._first_views = {name: np.zeros((t, 3, *a.shape[1:]), dtype=a.dtype)
+                                 for name, a in self._first_view_state().items()}
 
     # --- public ---------------------------------------------------------------------------------
     @property
@@ -455,18 +448,21 @@ class BatchSim:
         if self._first_views is None:
             self._first_view(rows)
             return
-        views = self._first_views
-        per_robot = {"obs": self._obs, "has_pair": self._has_pair, "theta": self._theta,
-                     "vertex": self._vertex, "piece": self._piece, "s": self._s, "deviation": self._deviation}
-        known = views["known"][tr, start]
+        views, per_robot = self._first_views, self._first_view_state()
+        known = self._first_known[tr, start]
         if not known.all():  # work these out, then remember them
             new = ~known
             self._first_view(rows[new])
             for name, values in per_robot.items():
                 views[name][tr[new], start[new]] = values[rows[new]]
-            views["known"][tr[new], start[new]] = True
+            self._first_known[tr[new], start[new]] = True
         for name, values in per_robot.items():
             values[rows[known]] = views[name][tr[known], start[known]]
+
+    def _first_view_state(self) -> dict[str, np.ndarray]:
+        """The per-robot arrays that _first_view sets (self._obs is replaced every step: read it now)."""
+        return {"obs": self._obs, "has_pair": self._has_pair, "theta": self._theta, "vertex": self._vertex,
+                "piece": self._piece, "s": self._s, "deviation": self._deviation}
 
     def _first_view(self, rows: np.ndarray) -> None:
         """Centre-line place, observation and marker pair of robots just placed at their starts."""
