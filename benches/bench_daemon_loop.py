@@ -1,6 +1,6 @@
 """The daemon's control loop: frame-to-command latency and deadline misses.
 
-The unchanged Daemon with a synthetic camera (frames rendered by offline/render.py along the paper's
+The unchanged Daemon with a synthetic camera (frames rendered by offline/world/render.py along the paper's
 straight segment, detected by the real MarkerDetector), the policy runtime, the real KobukiDriver on
 the Kobuki emulator's pseudo-terminal, and the field log on disk.
 
@@ -27,14 +27,14 @@ import numpy as np
 
 from kobuki.driver import KobukiDriver
 from kobuki.emulator import KobukiEmulator
-from offline.render import TrackRenderer
-from offline.track import build_track
+from offline.world.render import TrackRenderer
+from offline.world.track import build_track
 from onboard.camera import D435_640X480, Frame, FrameSource
 from onboard.config import load_config
-from onboard.daemon import Daemon, MonotonicClock, VirtualClock
-from onboard.detect import MarkerDetector
-from onboard.fieldlog import find_logs, read_log
-from onboard.policy import load_policy
+from onboard.control.policy import load_policy
+from onboard.daemon.fieldlog import find_logs, read_log
+from onboard.daemon.loop import Daemon, MonotonicClock, VirtualClock
+from onboard.perception.detect import MarkerDetector
 
 FRAME_AGE_S = 1.0 / 30.0  # a 30 fps camera's newest frame is on average half of this old; take the worst
 

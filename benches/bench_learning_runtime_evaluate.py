@@ -11,10 +11,10 @@ from pathlib import Path
 
 from bench_learning_runtime_policy import networks  # benches/ is on sys.path when run as a script
 
-from offline.evaluate import Condition, Episode, run_batch, segment_specs
-from offline.export import export_module
+from offline.learning.evaluate import Condition, Episode, run_batch, segment_specs
+from offline.learning.export import export_module
 from onboard import contract as C
-from onboard.policy import load_policy
+from onboard.control.policy import load_policy
 
 
 def main():

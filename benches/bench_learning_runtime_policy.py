@@ -1,4 +1,4 @@
-"""Policy runtime speed: onboard.policy act() at batch 1 (the robot) and batch 1000 (evaluation).
+"""Policy runtime speed: onboard.control.policy act() at batch 1 (the robot) and batch 1000 (evaluation).
 
 Exports freshly initialised networks of the paper's sizes (TD3 actor 12-64-64-32-1, DQN 12-1024-512-2)
 to a temporary directory and times Policy.act through onnxruntime. Prints microseconds per call and
@@ -12,9 +12,9 @@ from pathlib import Path
 import torch
 from torch import nn
 
-from offline.export import export_module, random_observations
+from offline.learning.export import export_module, random_observations
 from onboard import contract as C
-from onboard.policy import load_policy
+from onboard.control.policy import load_policy
 
 
 def networks():

@@ -17,10 +17,10 @@ import math
 
 import numpy as np
 
-from offline.render import TrackRenderer
-from offline.track import build_track
+from offline.world.render import TrackRenderer
+from offline.world.track import build_track
 from onboard import contract as C
-from onboard.detect import MarkerDetector
+from onboard.perception.detect import MarkerDetector
 
 TRACKS = ("oval-acw", "oval-cw", "0,-90", "-45,60", "90,0", "-30,-75")
 CONDITIONS = {

@@ -17,9 +17,9 @@ import time
 import cv2
 import numpy as np
 
-from offline.render import TrackRenderer
-from offline.track import build_track
-from onboard.detect import MarkerDetector, refine_corners_on_edges
+from offline.world.render import TrackRenderer
+from offline.world.track import build_track
+from onboard.perception.detect import MarkerDetector, refine_corners_on_edges
 
 TRACKS = ("oval-acw", "0,-90", "90,0", "-45,60")
 

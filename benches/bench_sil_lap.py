@@ -17,9 +17,9 @@ import time
 
 import numpy as np
 
-from offline import sil
-from offline.demo import shipped_policy
-from onboard.fieldlog import read_log
+from offline.cli.demo import shipped_policy
+from offline.sil import session as sil
+from onboard.daemon.fieldlog import read_log
 
 
 def main() -> None:

@@ -19,9 +19,9 @@ import gymnasium as gym
 import numpy as np
 
 import offline  # noqa: F401  (registers the environments)
-from offline.parallel import ParallelBatchSim
-from offline.sim import BatchSim
-from onboard.pursuit import pursuit_angular_velocity
+from offline.world.parallel import ParallelBatchSim
+from offline.world.sim import BatchSim
+from onboard.control.pursuit import pursuit_angular_velocity
 
 SIZES = tuple(int(a) for a in sys.argv[1:]) or (1, 64, 1024, 4096)
 REPEATS, SECONDS = 5, 1.5  # timed runs per figure, and the least time each run takes

@@ -14,8 +14,8 @@ import time
 
 import numpy as np
 
-from offline.sim import BatchSim
-from onboard.pursuit import pursuit_angular_velocity
+from offline.world.sim import BatchSim
+from onboard.control.pursuit import pursuit_angular_velocity
 
 N, WARMUP_STEPS, TIMED_STEPS, REPEATS = 2048, 400, 200, 4
 

@@ -2,7 +2,7 @@
 
 Random actions from the action space (episodes end often, so resets are included) and the pursuit
 baseline (long episodes). Prints the median and the best of several timed runs, then the cost of
-one call of the state and pair functions the robot shares (onboard/state.py) on one robot's
+one call of the state and pair functions the robot shares (onboard/perception/state.py) on one robot's
 detections (the floor under a single-env step), of the camera model on one robot, and of
 gymnasium.make's wrappers around an env that does nothing.
 
@@ -17,10 +17,10 @@ import gymnasium as gym
 import numpy as np
 
 import offline  # noqa: F401  (registers the environments)
-from offline.sim import BatchSim
+from offline.world.sim import BatchSim
 from onboard.contract import TD3_MAX_ANGULAR_VELOCITY
-from onboard.pursuit import pursuit_angular_velocity
-from onboard.state import build_state, find_pair
+from onboard.control.pursuit import pursuit_angular_velocity
+from onboard.perception.state import build_state, find_pair
 
 STEPS, REPEATS = 2000, 5
 

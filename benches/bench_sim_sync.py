@@ -1,5 +1,5 @@
 """What ParallelBatchSim's synchronisation costs per step, with the waiting ends blocking in recv()
-and with them polling first (offline/parallel.py _receive, as ParallelBatchSim does).
+and with them polling first (offline/world/parallel.py _receive, as ParallelBatchSim does).
 
 A step is modelled as ParallelBatchSim runs it, without the simulator: the caller sends a command
 through a pipe to a forkserver worker, both then work for SHARD_S (busy, as a shard's step keeps a
@@ -14,7 +14,7 @@ import multiprocessing as mp
 import statistics
 import time
 
-from offline.parallel import _receive
+from offline.world.parallel import _receive
 
 STEPS = 1000
 SHARD_S = 0.003  # about one shard's step at N = 4096 (2048 robots)

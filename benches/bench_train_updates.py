@@ -10,7 +10,7 @@ import time
 import numpy as np
 import torch
 
-from offline.agents import AGENT_CLASSES, PRESETS_BY_ALGO
+from offline.learning.agents import AGENT_CLASSES, PRESETS_BY_ALGO
 from onboard import contract as C
 
 

@@ -1,7 +1,7 @@
 """The workstation half: simulator, training, export, evaluation, synthetic camera, SIL, reports.
 
 Importing it registers the Gymnasium environments ``racer/ArucoTrack-v0`` and
-``racer/ArucoTrackDiscrete-v0`` (see offline/env.py). Registration names entry points only (nothing
+``racer/ArucoTrackDiscrete-v0`` (see offline/world/env.py). Registration names entry points only (nothing
 heavy is imported) and is skipped when gymnasium is not installed.
 """
 
@@ -17,7 +17,9 @@ def _register_envs() -> None:
     ):
         if name not in gymnasium.registry:
             gymnasium.register(
-                id=name, entry_point=f"offline.env:{single}", vector_entry_point=f"offline.env:{vector}"
+                id=name,
+                entry_point=f"offline.world.env:{single}",
+                vector_entry_point=f"offline.world.env:{vector}",
             )
 
 

@@ -70,7 +70,7 @@ def dqn_angular_velocity(indices, table_rad_s=_DQN_TABLE_RAD_S) -> np.ndarray:
 
 # --- the policy file's contract (ONNX metadata_props) ----------------------------------------------
 # A policy file states, as string key/value pairs, the contract it was trained under. The runtime
-# (onboard/policy.py) refuses a file whose observation contract differs from the one above, and takes
+# (onboard/control/policy.py) refuses a file whose observation contract differs from the one above, and takes
 # the action mapping and the speeds from the file, so a policy always drives as it was trained.
 
 CONTRACT_KEYS = (

@@ -1,0 +1,1 @@
+"""Learning a policy: the agents, the training loop, ONNX export and evaluation in the simulator."""

@@ -1,0 +1,254 @@
+"""TD3 (Fujimoto et al. 2018): twin critics, target-policy smoothing, delayed actor and target updates.
+
+Read top to bottom: the hyperparameters and their two presets, the networks (the actor is the module
+that is exported to ONNX: raw observation (batch, 12) -> normalised action (batch, 1) in [-1, 1],
+mapped to a * TD3_MAX_ANGULAR_VELOCITY rad/s by the runtime), then the agent: acting with
+exploration noise, one gradient step, and its state for resuming.
+
+Optional CAPS regularisation (Mysore et al. 2021) adds to the actor loss a temporal term
+|pi(s) - pi(s')| and a spatial term |pi(s) - pi(s + N(0, sigma))|, which smooths the steering.
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from offline.learning.agents.common import (
+    FAST_RUN_SETTINGS,
+    ObservationScaler,
+    ReplayBuffer,
+    RunConfig,
+    mirror_obs,
+    mirror_random_half,
+    mlp,
+    soft_update,
+)
+from onboard import contract as C
+
+
+@dataclass
+class TD3Config(RunConfig):
+    """The paper preset's values are the defaults (the paper and its original code)."""
+
+    actor_hidden: tuple[int, ...] = (64, 64, 32)
+    critic_hidden: tuple[int, ...] = (64, 64, 32)
+    actor_lr: float = 1e-4
+    critic_lr: float = 1e-3
+    batch_size: int = 32
+    gamma: float = 0.99
+    tau: float = 0.005  # soft target update rate
+    buffer_size: int = 20_000
+    policy_delay: int = 2  # critic steps per actor and target update
+    exploration_noise: float = 0.1  # std of N(0, .) added to the normalised action while training
+    policy_noise: float = 0.2  # std of the target-policy smoothing noise, drawn per sample
+    noise_clip: float = 0.5  # the smoothing noise is clipped to +/- this, per sample
+    gradient_steps_per_transition: float = 10.0
+    warmup_episodes: int = 100  # episodes of uniformly random actions before learning starts
+    caps_temporal: float = 0.0  # weight of |pi(s) - pi(s')| in the actor loss
+    caps_spatial: float = 0.0  # weight of |pi(s) - pi(s + noise)| in the actor loss
+    caps_sigma: float = 0.05  # std of the spatial CAPS observation noise, track units
+    grad_clip_norm: float = 0.0  # 0: no clipping
+
+
+PRESETS: dict[str, TD3Config] = {
+    "paper": TD3Config(),
+    "fast": TD3Config(
+        **FAST_RUN_SETTINGS,
+        actor_lr=3e-4,
+        critic_lr=1e-3,
+        batch_size=512,
+        exploration_noise=0.2,
+        gradient_steps_per_transition=0.25,
+        warmup_episodes=200,
+        caps_temporal=0.5,
+        caps_spatial=0.5,
+    ),
+}
+
+
+# --- networks -----------------------------------------------------------------------------------------
+class Actor(nn.Module):
+    """Raw observation (batch, 12) -> normalised action (batch, 1) in [-1, 1]. The exported module.
+
+    Mirror symmetric (option): pi(s) = (f(s) - f(mirror(s))) / 2, so the mirrored situation gets
+    exactly the opposite turn and the policy cannot prefer one side.
+    """
+
+    def __init__(self, hidden: tuple[int, ...], obs_scaling: bool, mirror_symmetric: bool):
+        super().__init__()
+        self.scaler = ObservationScaler(obs_scaling)
+        self.net = mlp([C.OBS_SIZE, *hidden, 1])
+        self.mirror_symmetric = mirror_symmetric
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        if self.mirror_symmetric:  # both views in one pass: (2, batch, 12)
+            both = torch.tanh(self.net(self.scaler(torch.stack([obs, mirror_obs(obs)]))))
+            return 0.5 * (both[0] - both[1])
+        return torch.tanh(self.net(self.scaler(obs)))
+
+
+class TwinCritic(nn.Module):
+    """TD3's two critics, computed together: (observation (batch, 12), action (batch, 1)) -> Q (2, batch).
+
+    Each critic is an MLP 13 -> hidden -> 1 (ReLU); every layer holds both critics' weights, shape
+    (2, in, out), so one batched matrix product serves both (small networks on a CPU are bound by the
+    number of operations, not by their size).
+    """
+
+    def __init__(self, hidden: tuple[int, ...], obs_scaling: bool):
+        super().__init__()
+        self.scaler = ObservationScaler(obs_scaling)
+        sizes = [C.OBS_SIZE + 1, *hidden, 1]
+        self.weights = nn.ParameterList()
+        self.biases = nn.ParameterList()
+        for fan_in, fan_out in zip(sizes[:-1], sizes[1:], strict=True):
+            bound = 1.0 / np.sqrt(fan_in)  # nn.Linear's default initialisation
+            self.weights.append(nn.Parameter(torch.empty(2, fan_in, fan_out).uniform_(-bound, bound)))
+            self.biases.append(nn.Parameter(torch.empty(2, 1, fan_out).uniform_(-bound, bound)))
+
+    def forward(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        x = torch.cat([self.scaler(obs), action], dim=1).expand(2, -1, -1)
+        last = len(self.weights) - 1
+        for i, (weight, bias) in enumerate(zip(self.weights, self.biases, strict=True)):
+            x = torch.baddbmm(bias, x, weight)
+            if i < last:
+                x = torch.relu(x)
+        return x.squeeze(2)
+
+
+def build_policy(config: TD3Config) -> Actor:
+    return Actor(tuple(config.actor_hidden), config.obs_scaling, config.mirror_symmetric)
+
+
+angular_velocity = C.td3_angular_velocity  # normalised actions (N,) -> rad/s, the contract's mapping
+
+
+# --- the agent ----------------------------------------------------------------------------------------
+@dataclass
+class TD3Agent:
+    config: TD3Config
+    seed: int = 0
+    gradient_steps: int = 0
+    transitions: int = 0
+    rng: np.random.Generator = field(init=False)
+
+    def __post_init__(self):
+        cfg = self.config
+        torch.manual_seed(self.seed)
+        self.rng = np.random.default_rng(self.seed)
+        self.torch_rng = torch.Generator().manual_seed(self.seed)  # the smoothing and CAPS noise
+        self.actor = build_policy(cfg)
+        self.critics = TwinCritic(tuple(cfg.critic_hidden), cfg.obs_scaling)
+        self.actor_target = copy.deepcopy(self.actor)
+        self.critics_target = copy.deepcopy(self.critics)
+        self.actor_optimizer = torch.optim.Adam(self.actor.parameters(), lr=cfg.actor_lr)
+        self.critic_optimizer = torch.optim.Adam(self.critics.parameters(), lr=cfg.critic_lr)
+        self.buffer = ReplayBuffer(cfg.buffer_size, (1,), np.float32, self.rng)
+
+    @property
+    def policy(self) -> Actor:
+        return self.actor
+
+    def learning(self, episodes_done: int) -> bool:
+        """Learning (and the policy's own actions) start after the warm-up episodes."""
+        return episodes_done >= self.config.warmup_episodes and self.buffer.size >= self.config.batch_size
+
+    def act(self, obs: np.ndarray, *, explore: bool, episodes_done: int = 0) -> np.ndarray:
+        """Normalised actions (N,) for observations (N, 12): random in warm-up, policy + noise when
+        exploring, the plain policy otherwise."""
+        n = len(obs)
+        if explore and episodes_done < self.config.warmup_episodes:
+            return self.rng.uniform(-1.0, 1.0, size=n).astype(np.float32)
+        with torch.no_grad():
+            action = self.actor(torch.as_tensor(obs, dtype=torch.float32)).squeeze(1).numpy()
+        if explore:
+            action = action + self.rng.normal(0.0, self.config.exploration_noise, size=n)
+        return np.clip(action, -1.0, 1.0).astype(np.float32)
+
+    def observe(self, obs, actions, rewards, next_obs, terminals) -> None:
+        self.buffer.add(obs, np.asarray(actions).reshape(-1, 1), rewards, next_obs, terminals)
+        self.transitions += len(obs)
+
+    def _sample(self) -> dict[str, torch.Tensor]:
+        batch = self.buffer.sample(self.config.batch_size)
+        if self.config.mirror_augment:  # mirror a random half: obs' x negated, the turn negated
+            flip = mirror_random_half(batch, self.rng)
+            batch["actions"] = torch.where(flip.unsqueeze(1), -batch["actions"], batch["actions"])
+        return batch
+
+    def _randn(self, like: torch.Tensor) -> torch.Tensor:
+        return torch.randn(like.shape, generator=self.torch_rng)
+
+    def update(self) -> dict[str, float]:
+        """One critic gradient step; every policy_delay-th step also the actor and the targets."""
+        cfg = self.config
+        b = self._sample()
+        with torch.no_grad():
+            # Target-policy smoothing: clipped noise drawn independently for every sample.
+            noise = (self._randn(b["actions"]) * cfg.policy_noise).clamp(-cfg.noise_clip, cfg.noise_clip)
+            next_actions = (self.actor_target(b["next_obs"]) + noise).clamp(-1.0, 1.0)
+            next_q = self.critics_target(b["next_obs"], next_actions).min(dim=0).values  # clipped double-Q
+            target_q = b["rewards"] + cfg.gamma * (1.0 - b["terminals"]) * next_q
+        q = self.critics(b["obs"], b["actions"])
+        critic_loss = F.mse_loss(q[0], target_q) + F.mse_loss(q[1], target_q)
+        self.critic_optimizer.zero_grad()
+        critic_loss.backward()
+        if cfg.grad_clip_norm > 0:
+            nn.utils.clip_grad_norm_(self.critics.parameters(), cfg.grad_clip_norm)
+        self.critic_optimizer.step()
+        self.gradient_steps += 1
+        stats = {"critic_loss": critic_loss.item(), "q": q[0].mean().item()}
+
+        if self.gradient_steps % cfg.policy_delay == 0:
+            # The actor on s, and for CAPS on s' and on s + noise, in one pass.
+            views = [b["obs"]]
+            if cfg.caps_temporal > 0:
+                views.append(b["next_obs"])
+            if cfg.caps_spatial > 0:
+                views.append(b["obs"] + cfg.caps_sigma * self._randn(b["obs"]))
+            actions = self.actor(torch.cat(views)).split(len(b["obs"]))
+            action = actions[0]
+            actor_loss = -self.critics(b["obs"], action)[0].mean()
+            if cfg.caps_temporal > 0:
+                actor_loss = actor_loss + cfg.caps_temporal * (action - actions[1]).abs().mean()
+            if cfg.caps_spatial > 0:
+                actor_loss = actor_loss + cfg.caps_spatial * (action - actions[-1]).abs().mean()
+            self.actor_optimizer.zero_grad()
+            actor_loss.backward()
+            if cfg.grad_clip_norm > 0:
+                nn.utils.clip_grad_norm_(self.actor.parameters(), cfg.grad_clip_norm)
+            self.actor_optimizer.step()
+            soft_update(self.actor_target, self.actor, cfg.tau)
+            soft_update(self.critics_target, self.critics, cfg.tau)
+            stats["actor_loss"] = actor_loss.item()
+        return stats
+
+    # --- resuming -------------------------------------------------------------------------------------
+    def state_dict(self) -> dict:
+        return {
+            "actor": self.actor.state_dict(),
+            "critics": self.critics.state_dict(),
+            "actor_target": self.actor_target.state_dict(),
+            "critics_target": self.critics_target.state_dict(),
+            "actor_optimizer": self.actor_optimizer.state_dict(),
+            "critic_optimizer": self.critic_optimizer.state_dict(),
+            "gradient_steps": self.gradient_steps,
+            "transitions": self.transitions,
+            "numpy_rng": self.rng.bit_generator.state,
+            "torch_rng": self.torch_rng.get_state(),
+        }
+
+    def load_state_dict(self, state: dict) -> None:
+        names = ("actor", "critics", "actor_target", "critics_target", "actor_optimizer", "critic_optimizer")
+        for name in names:
+            getattr(self, name).load_state_dict(state[name])
+        self.gradient_steps = int(state["gradient_steps"])
+        self.transitions = int(state["transitions"])
+        self.rng.bit_generator.state = state["numpy_rng"]
+        self.torch_rng.set_state(state["torch_rng"])

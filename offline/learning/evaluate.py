@@ -1,0 +1,354 @@
+"""`racer evaluate POLICY.onnx|pursuit`: the paper's simulated tables, and where the heuristic breaks.
+
+Every episode of a suite runs in one batch of the simulator (offline/world/sim.py BatchSim, autoreset off),
+one batch per track-noise setting and condition, and the policy acts through onboard/control/policy.py: the
+code path of the robot, batched.
+
+Suites (``--suite``, default ``all`` unless ``--track`` is given):
+
+- ``segments``: each of the 169 two-segment tracks (angles -90..90 in 15-degree steps) once, from the
+  centre start: the paper's Table 1. Also split into tracks turning left overall (angle sum < 0) and
+  right (sum > 0), mirror images of each other, to show a turning bias.
+- ``oval``: oval-cw and oval-acw x starts L / C / R x 30 runs: the paper's oval table, finishes per
+  start.
+- ``stress``: the conditions where steering toward the pair midpoint fails: tight S-bends (inner
+  radius 6, 5, 4), hairpins (120 to 180 degrees, inner radius 10 and 6), the narrower field of view
+  of the d435, detection noise, detection dropout, all three together, and a narrower track (see
+  STRESS below).
+- ``--track SPEC`` (repeatable): any track spec of offline/world/track.py from every start.
+
+``--suite`` is repeatable and takes comma lists (``--suite segments,oval``); suites run in the order
+given, each once.
+
+Each suite runs once per track-noise setting (``--noise``). Every table reports Finish % (share of
+episodes that saw the finish marker), AVG Distance % (mean completion: the fraction of pair midpoints
+passed, 100 % on a finish), jitter (mean |w_t - w_(t-1)| per step, rad/s, over all steps of the
+group), deviation (mean absolute distance to the continuous centre line per step, units) and mean
+steps per episode. Results are deterministic for a given ``--seed``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from offline.cli.track import accept_track_specs
+from onboard.control.policy import load_policy
+from onboard.errors import ConfigError
+
+STARTS = ("L", "C", "R")
+NOISE_SETTINGS = {"off": (False,), "on": (True,), "both": (False, True)}
+NOISE_LABEL = {False: "no-noise track", True: "noise track"}
+OVAL_SPECS = {"CW": "oval-cw", "ACW": "oval-acw"}
+DEFAULT_RUNS = {"segments": 1, "oval": 30, "stress": 3, "track": 10}
+
+
+@dataclass(frozen=True)
+class Condition:
+    """Simulator settings shared by one batch: camera, detection noise and dropout, track width."""
+
+    camera: str = "paper"
+    detection_noise: float | None = None  # std of detected x, z per unit of distance (None: the preset's)
+    dropout: float | None = None  # probability that a visible marker goes undetected (None: preset's)
+    width: float = 2.0  # units
+
+    def label(self) -> str:
+        parts = [f"camera {self.camera}"]
+        if self.detection_noise is not None:
+            parts.append(f"detection noise {self.detection_noise:g}")
+        if self.dropout is not None:
+            parts.append(f"dropout {self.dropout:g}")
+        if self.width != 2.0:
+            parts.append(f"width {self.width:g}")
+        return ", ".join(parts)
+
+
+@dataclass(frozen=True)
+class Episode:
+    """One episode to run: a track spec, a start, and the labels it is grouped by."""
+
+    spec: str
+    start: str
+    labels: dict = field(default_factory=dict, hash=False, compare=False)
+
+
+# The stress suite: (name, track specs or None for the 169 segment tracks, starts, condition overrides).
+# Tracks of their own start with a 5-pair straight, so the robot enters the hard part from a straight,
+# and run from every start; the segment tracks run from the centre, as in Table 1.
+
+
+def tight_specs(radius: float) -> tuple[str, ...]:
+    """S-bends of 90 and 45 degrees both ways at one inner radius, after a straight lead-in."""
+    return tuple(f"0x5,{a}@{radius:g},{-a}@{radius:g}" for a in (-90, 90, -45, 45))
+
+
+def hairpin_specs(radius: float) -> tuple[str, ...]:
+    """Single turns of 120, 150 and 180 degrees both ways at one inner radius, straight in and out."""
+    return tuple(f"0x5,{a}@{radius:g},0x10" for a in (-120, 120, -150, 150, -180, 180))
+
+
+STRESS = (
+    *((f"tight S-bends, inner radius {r}", tight_specs(r), STARTS, {}) for r in (6, 5, 4)),
+    *((f"hairpins 120-180 deg, inner radius {r}", hairpin_specs(r), STARTS, {}) for r in (10, 6)),
+    ("segments, d435 camera", None, ("C",), {"camera": "d435"}),
+    ("segments, detection noise 0.1", None, ("C",), {"detection_noise": 0.1}),
+    ("segments, dropout 0.3", None, ("C",), {"dropout": 0.3}),
+    ("segments, d435 + noise 0.05 + dropout 0.2", None, ("C",),
+     {"camera": "d435", "detection_noise": 0.05, "dropout": 0.2}),
+    ("segments, width 1.5", None, ("C",), {"width": 1.5}),
+)
+
+
+def segment_specs() -> tuple[str, ...]:
+    from offline.world.track import TWO_SEGMENT_SPECS
+
+    return TWO_SEGMENT_SPECS
+
+
+def turn_direction(spec: str) -> str:
+    """'left', 'right' or 'straight' by the sum of the segments' turn angles (negative = left)."""
+    from offline.world.track import parse_spec
+
+    total = sum(s.angle_deg for s in parse_spec(spec))
+    return "left" if total < 0 else "right" if total > 0 else "straight"
+
+
+def run_batch(policy, episodes: list[Episode], *, noise: bool, condition: Condition, seed: int,
+              max_steps: int, desc: str = "") -> list[dict]:
+    """Run all episodes at once; one dict per episode with its outcome and per-step sums."""
+    from tqdm import tqdm
+
+    from offline.world.sim import BatchSim
+
+    n = len(episodes)
+    sim = BatchSim(
+        n, tracks=[e.spec for e in episodes], starts=[e.start for e in episodes], track_noise=noise,
+        camera=camera_for(condition), width=condition.width, max_steps=max_steps, seed=seed,
+        autoreset=False,
+    )
+    obs = sim.reset(seed=seed)
+    has_pair, theta = sim.observed_pair()
+    done = np.zeros(n, dtype=bool)
+    finished = np.zeros(n, dtype=bool)
+    progress = np.zeros(n)
+    steps = np.zeros(n, dtype=np.int64)
+    abs_dw = np.zeros(n)
+    deviation = np.zeros(n)
+    prev_w = np.zeros(n)
+    with tqdm(total=n, desc=desc, unit="ep", file=sys.stderr, leave=False) as bar:
+        for t in range(max_steps):
+            w = policy.act(obs, theta, has_pair)
+            w = np.where(done, 0.0, w)
+            obs, _, terminated, truncated, info = sim.step(w)
+            active = ~done
+            if t > 0:
+                abs_dw += np.where(active, np.abs(w - prev_w), 0.0)
+            deviation += np.where(active, np.abs(info["deviation"]), 0.0)
+            steps += active
+            prev_w = w
+            ended = active & (terminated | truncated)
+            finished |= ended & info["finished"]
+            progress = np.where(ended, np.where(info["finished"], 1.0, info["progress"]), progress)
+            done |= ended
+            theta, has_pair = info["theta"], info["has_pair"]
+            bar.update(int(ended.sum()))
+            if done.all():
+                break
+    progress = np.where(done, progress, info["progress"])  # never ended within max_steps
+    return [
+        {
+            **e.labels, "spec": e.spec, "start": e.start, "finished": bool(finished[i]),
+            "progress": float(progress[i]), "steps": int(steps[i]),
+            "sum_abs_dw": float(abs_dw[i]), "sum_deviation": float(deviation[i]),
+        }
+        for i, e in enumerate(episodes)
+    ]
+
+
+def camera_for(condition: Condition):
+    """The condition's camera preset with its detection noise and dropout replaced where given."""
+    from offline.world.sim import camera_model
+
+    camera = camera_model(condition.camera)
+    changes = {}
+    if condition.detection_noise is not None:
+        changes["noise_per_unit"] = condition.detection_noise
+    if condition.dropout is not None:
+        changes["dropout"] = condition.dropout
+    return dataclasses.replace(camera, **changes).validate()
+
+
+def summarise(rows: list[dict]) -> dict:
+    """finish_pct, avg_distance_pct, jitter (rad/s per step), deviation (units), steps, episodes."""
+    steps = sum(r["steps"] for r in rows)
+    transitions = sum(max(r["steps"] - 1, 0) for r in rows)
+    return {
+        "episodes": len(rows),
+        "finished": sum(r["finished"] for r in rows),
+        "finish_pct": 100.0 * float(np.mean([r["finished"] for r in rows])),
+        "avg_distance_pct": 100.0 * float(np.mean([r["progress"] for r in rows])),
+        "jitter": sum(r["sum_abs_dw"] for r in rows) / max(transitions, 1),
+        "deviation": sum(r["sum_deviation"] for r in rows) / max(steps, 1),
+        "mean_steps": steps / len(rows),
+    }
+
+
+def group_by(rows: list[dict], *keys: str) -> dict[tuple, list[dict]]:
+    groups: dict[tuple, list[dict]] = {}
+    for r in rows:
+        groups.setdefault(tuple(r[k] for k in keys), []).append(r)
+    return groups
+
+
+def evaluate(policy_name: str, *, suites: list[str], tracks: list[str], noise: str = "both",
+             condition: Condition = Condition(), runs: int | None = None, seed: int = 0,
+             max_steps: int = 2000) -> dict:
+    """All requested suites -> a JSON-ready dict {policy, settings, suites: {name: {groups, ...}}}."""
+    policy = load_policy(policy_name)
+    result = {
+        "policy": policy_name,
+        "algorithm": policy.contract.algorithm,
+        "settings": {"noise": noise, "condition": dataclasses.asdict(condition), "runs": runs, "seed": seed,
+                     "max_steps": max_steps},
+        "suites": {},
+    }
+    batch_seed = iter(range(seed * 1000, seed * 1000 + 1000))  # one distinct seed per batch, fixed order
+
+    def batch(episodes, noise_on, cond=condition, desc=""):
+        return run_batch(policy, episodes, noise=noise_on, condition=cond, seed=next(batch_seed),
+                         max_steps=max_steps, desc=desc)
+
+    for suite in suites:
+        n_runs = runs if runs is not None else DEFAULT_RUNS[suite]
+        groups = {}
+        for noise_on in NOISE_SETTINGS[noise]:
+            label = NOISE_LABEL[noise_on]
+            if suite == "segments":
+                episodes = [Episode(s, "C", {"direction": turn_direction(s)}) for s in segment_specs()
+                            for _ in range(n_runs)]
+                rows = batch(episodes, noise_on, desc=f"segments, {label}")
+                groups[label] = summarise(rows)
+                for direction in ("left", "right"):
+                    groups[f"{label}, turning {direction}"] = summarise(
+                        [r for r in rows if r["direction"] == direction])
+            elif suite == "oval":
+                episodes = [Episode(spec, start, {"direction": name}) for name, spec in OVAL_SPECS.items()
+                            for start in STARTS for _ in range(n_runs)]
+                rows = batch(episodes, noise_on, desc=f"oval, {label}")
+                for name in OVAL_SPECS:
+                    mine = [r for r in rows if r["direction"] == name]
+                    groups[f"{label}, {name}"] = summarise(mine) | {
+                        "finishes_per_start": {s: sum(r["finished"] for r in mine if r["start"] == s)
+                                               for s in STARTS}}
+                groups[f"{label}, total"] = summarise(rows)
+            elif suite == "stress":
+                for name, specs, starts, overrides in STRESS:
+                    cond = dataclasses.replace(condition, **overrides)
+                    chosen = specs if specs is not None else segment_specs()
+                    episodes = [Episode(s, start) for s in chosen for start in starts for _ in range(n_runs)]
+                    rows = batch(episodes, noise_on, cond, desc=f"stress: {name}, {label}")
+                    groups[f"{label}, {name}"] = summarise(rows) | {"condition": cond.label()}
+            elif suite == "track":
+                episodes = [Episode(s, start, {"track": s}) for s in tracks for start in STARTS
+                            for _ in range(n_runs)]
+                rows = batch(episodes, noise_on, desc=f"tracks, {label}")
+                for (spec,), mine in group_by(rows, "track").items():
+                    groups[f"{label}, {spec}"] = summarise(mine) | {
+                        "finishes_per_start": {s: sum(r["finished"] for r in mine if r["start"] == s)
+                                               for s in STARTS}}
+        result["suites"][suite] = {"runs": n_runs, "groups": groups}
+    return result
+
+
+def markdown(result: dict) -> str:
+    """The result as markdown tables, one per suite."""
+    lines = [f"Policy `{result['policy']}` ({result['algorithm']}), seed {result['settings']['seed']}, "
+             f"{Condition(**result['settings']['condition']).label()}", ""]
+    for suite, data in result["suites"].items():
+        lines += [f"### {suite} ({data['runs']} run(s) per track and start)", ""]
+        per_start = any("finishes_per_start" in g for g in data["groups"].values())
+        head = "| group | episodes | " + ("L | C | R | " if per_start else "")
+        head += "Finish % | AVG Distance % | jitter rad/s | deviation units | mean steps |"
+        lines += [head, "|" + "---|" * (head.count("|") - 1)]
+        for name, g in data["groups"].items():
+            starts = g.get("finishes_per_start")
+            cells = [name, str(g["episodes"])]
+            if per_start:
+                cells += [str(starts[s]) if starts else "" for s in STARTS]
+            cells += [f"{g['finish_pct']:.2f}", f"{g['avg_distance_pct']:.2f}", f"{g['jitter']:.4f}",
+                      f"{g['deviation']:.3f}", f"{g['mean_steps']:.1f}"]
+            lines.append("| " + " | ".join(cells) + " |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+SUITES = ("segments", "oval", "stress")
+
+
+def suite_names(values: list[str]) -> list[str]:
+    """--suite values (each a name or a comma list; 'all' = every suite) -> suites in order, each once."""
+    names: list[str] = []
+    for value in values:
+        for name in value.split(","):
+            name = name.strip()
+            if name not in (*SUITES, "all"):
+                raise ConfigError(f"unknown suite {name!r}: use {', '.join(SUITES)} or all")
+            names += [s for s in (SUITES if name == "all" else (name,)) if s not in names]
+    return names
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    accept_track_specs(parser)
+    parser.add_argument("policy", help="an ONNX policy file, or 'pursuit' for the baseline")
+    parser.add_argument("--suite", action="append", default=[], metavar="NAME[,NAME]",
+                        help="segments, oval, stress or all (segments + oval + stress); repeatable, or a "
+                             "comma list; default: all, or none when --track is given")
+    parser.add_argument("--track", action="append", default=[], metavar="SPEC",
+                        help="also evaluate this track spec from every start (repeatable)")
+    parser.add_argument("--noise", choices=tuple(NOISE_SETTINGS), default="both",
+                        help="track noise: off, on or both (default both)")
+    parser.add_argument("--camera", default="paper", help="camera preset (paper, d435)")
+    parser.add_argument("--detection-noise", type=float, metavar="REL",
+                        help="std of detected x and z per unit of distance, e.g. 0.05 (default: preset's)")
+    parser.add_argument("--dropout", type=float, metavar="P",
+                        help="probability that a visible marker is not detected (default: the preset's)")
+    parser.add_argument("--width", type=float, default=2.0, help="track width, units (default 2)")
+    parser.add_argument("--runs", type=int, metavar="N",
+                        help="runs per track and start (default: segments 1, oval 30, stress 3, track 10)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the whole evaluation (default 0)")
+    parser.add_argument("--max-steps", type=int, default=2000, help="episode step limit (default 2000)")
+    parser.add_argument("--json", type=Path, metavar="OUT", help="write the results as JSON")
+    parser.add_argument("--markdown", type=Path, metavar="OUT", help="write the tables as markdown")
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.runs is not None and args.runs < 1:
+        raise ConfigError("--runs must be at least 1")
+    for name, value in (("--detection-noise", args.detection_noise), ("--dropout", args.dropout)):
+        if value is not None and not 0 <= value < 1:
+            raise ConfigError(f"{name} must lie in [0, 1), got {value}")
+    suites = suite_names(args.suite or ([] if args.track else ["all"]))
+    if args.track:
+        from offline.world.track import parse_spec
+
+        for spec in args.track:
+            parse_spec(spec)  # a bad spec fails before anything runs
+        suites.append("track")
+    condition = Condition(args.camera, args.detection_noise, args.dropout, args.width)
+    result = evaluate(args.policy, suites=suites, tracks=args.track, noise=args.noise, condition=condition,
+                      runs=args.runs, seed=args.seed, max_steps=args.max_steps)
+    text = markdown(result)
+    print(text)
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(result, indent=2) + "\n")
+    if args.markdown:
+        args.markdown.parent.mkdir(parents=True, exist_ok=True)
+        args.markdown.write_text(text + "\n")
+    return 0

@@ -1,0 +1,193 @@
+"""`racer export CHECKPOINT --out POLICY.onnx`: a training checkpoint -> an ONNX policy with its contract.
+
+A checkpoint is the dict ``torch.save``'d by ``racer train`` (offline/learning/train.py):
+``{"algo": "td3" | "dqn", "preset": str, "noise": bool, "seed": int, "episodes": int, "config": dict
+(the hyperparameter dataclass), "policy_state": state_dict of the exported module, ...}`` plus the
+training-internal state for resuming. ``offline.learning.agents.load_policy_module(path)`` turns it into
+``(module, metadata)``: the module maps the raw observation float32 [batch, 12] (any scaling inside)
+to the TD3 normalised action [batch, 1] in [-1, 1] or the DQN Q-values [batch, 2]. Optional metadata
+keys ``linear_speed_units_s``, ``control_rate_hz``, ``unit_length_m``, ``max_angular_velocity_rad_s``
+and ``dqn_angular_velocities_rad_s`` override the contract's defaults when training used others.
+
+The export writes the ONNX graph (input ``obs``, output ``action`` or ``q_values``, dynamic batch),
+stores the contract and the training settings in metadata_props, runs onnx.checker, compares
+onnxruntime with torch on random observations (max abs difference <= 1e-5) and finally loads the
+file through onboard.control.policy, exactly as the robot will. Any failure removes the file.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import tempfile
+import warnings
+from importlib import metadata as importlib_metadata
+from pathlib import Path
+
+import numpy as np
+
+from onboard import contract as C
+from onboard.errors import ConfigError, RacerError
+
+# onnxruntime vs torch: max abs difference on outputs of magnitude <= 1 (TD3 actions). DQN Q-values reach
+# ~10 / (1 - gamma) and float32 keeps about 7 significant digits, so their tolerance scales with the
+# largest |Q| of the check batch.
+TOLERANCE = 1e-5
+CHECK_SAMPLES = 4096
+OPSET = 17
+
+
+def software_version() -> str:
+    try:
+        return importlib_metadata.version("aruco-racer")
+    except importlib_metadata.PackageNotFoundError:
+        return "unknown"
+
+
+def contract_from_metadata(meta: dict) -> tuple[C.PolicyContract, dict]:
+    """The policy's contract and its training settings (metadata_props keys) from a checkpoint's metadata."""
+    algorithm = meta.get("algo")
+    if algorithm not in C.OUTPUT_NAMES:
+        raise ConfigError(f"checkpoint algo is {algorithm!r}, expected one of {sorted(C.OUTPUT_NAMES)}")
+    contract = C.PolicyContract(
+        algorithm=algorithm,
+        linear_speed_units_s=float(meta.get("linear_speed_units_s", C.LINEAR_SPEED_UNITS_S)),
+        control_rate_hz=float(meta.get("control_rate_hz", C.CONTROL_RATE_HZ)),
+        unit_length_m=float(meta.get("unit_length_m", C.UNIT_LENGTH_M)),
+        max_angular_velocity_rad_s=float(meta.get("max_angular_velocity_rad_s", C.TD3_MAX_ANGULAR_VELOCITY)),
+        angular_velocities_rad_s=tuple(
+            float(w) for w in meta.get("dqn_angular_velocities_rad_s", C.DQN_ANGULAR_VELOCITIES)
+        ),
+    )
+    training = {
+        "training_preset": str(meta.get("preset", "unknown")),
+        "training_noise": bool(meta.get("noise", False)),
+        "training_seed": meta.get("seed"),
+        "training_episodes": meta.get("episodes"),
+        "training_config": meta.get("config", {}),
+        "software_version": software_version(),
+    }
+    return contract, training
+
+
+def random_observations(n: int, seed: int = 0) -> np.ndarray:
+    """Observations across the whole observation box, with some rows padded as when markers are missing."""
+    rng = np.random.default_rng(seed)
+    obs = np.empty((n, C.MARKER_COUNT, 2), dtype=np.float32)
+    obs[:, :, 0] = rng.uniform(-C.OBS_X_LIMIT, C.OBS_X_LIMIT, (n, C.MARKER_COUNT))
+    obs[:, :, 1] = np.sort(rng.uniform(0.0, C.OBS_Z_LIMIT, (n, C.MARKER_COUNT)), axis=1)
+    visible = rng.integers(0, C.MARKER_COUNT + 1, n)
+    missing = np.arange(C.MARKER_COUNT)[None, :] >= visible[:, None]
+    obs[:, :, 0][missing] = C.PAD_X
+    obs[:, :, 1][missing] = C.PAD_Z
+    return obs.reshape(n, C.OBS_SIZE)
+
+
+def export_module(module, out: str | Path, contract: C.PolicyContract, training: dict | None = None,
+                  *, check_samples: int = CHECK_SAMPLES) -> Path:
+    """Write ``module`` as an ONNX policy at ``out`` and verify it; returns the path.
+
+    Raises RacerError when the module has the wrong output shape, onnx.checker refuses the graph,
+    onnxruntime disagrees with torch, or the runtime refuses the file.
+    """
+    import onnx
+    import torch
+
+    from onboard.control.policy import Policy
+
+    out = Path(out)
+    output_name = C.OUTPUT_NAMES[contract.algorithm]
+    width = 1 if contract.algorithm == "td3" else len(contract.angular_velocities_rad_s)
+    module = module.eval()
+    obs = random_observations(check_samples)
+    with torch.no_grad():
+        expected = module(torch.from_numpy(obs)).numpy()
+    if expected.shape != (check_samples, width):
+        raise RacerError(
+            f"the {contract.algorithm} module maps [batch, {C.OBS_SIZE}] to {list(expected.shape[1:])}, "
+            f"expected [{width}]"
+        )
+
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp_name = tempfile.mkstemp(prefix=out.name + ".", suffix=".tmp", dir=out.parent)
+    os.close(fd)
+    tmp = Path(tmp_name)
+    try:
+        with warnings.catch_warnings():  # TorchScript exporter notices (dynamo would need onnxscript)
+            warnings.simplefilter("ignore", DeprecationWarning)
+            warnings.simplefilter("ignore", torch.jit.TracerWarning)  # constants: the comparison below checks
+            torch.onnx.export(
+                module, (torch.from_numpy(obs[:1]),), str(tmp),
+                input_names=[C.INPUT_NAME], output_names=[output_name],
+                dynamic_axes={C.INPUT_NAME: {0: "batch"}, output_name: {0: "batch"}},
+                opset_version=OPSET, dynamo=False,
+            )
+        model = onnx.load(str(tmp))
+        props = C.encode_contract(contract, **(training or {}))
+        del model.metadata_props[:]
+        for key, value in props.items():
+            model.metadata_props.add(key=key, value=value)
+        model.doc_string = f"aruco-racer {contract.algorithm} policy: input obs [batch, {C.OBS_SIZE}]"
+        try:
+            onnx.checker.check_model(model, full_check=True)
+        except onnx.checker.ValidationError as exc:
+            raise RacerError(f"onnx.checker refuses the exported graph: {str(exc).splitlines()[0]}") from None
+        onnx.save(model, str(tmp))
+
+        try:
+            policy = Policy(tmp)
+        except ConfigError as exc:
+            message = str(exc).replace(str(tmp), str(out))
+            raise RacerError(f"the runtime refuses the exported graph: {message}") from None
+        got = policy.outputs(obs).astype(np.float64)
+        want = expected.astype(np.float64)
+        diff = float(np.max(np.abs(got - want)))
+        allowed = TOLERANCE * max(1.0, float(np.max(np.abs(want))))
+        if not diff <= allowed:
+            raise RacerError(
+                f"onnxruntime and torch disagree: max abs difference {diff:.3g} > {allowed:.3g} "
+                f"on {check_samples} random observations"
+            )
+        if contract.algorithm == "dqn":
+            top2 = np.sort(want, axis=1)[:, -2:]
+            clear = top2[:, 1] - top2[:, 0] > 2 * allowed
+            if np.any(np.argmax(got, axis=1)[clear] != np.argmax(want, axis=1)[clear]):
+                raise RacerError("onnxruntime and torch choose different DQN actions")
+        os.replace(tmp, out)
+    finally:
+        tmp.unlink(missing_ok=True)
+    return out
+
+
+def export_checkpoint(checkpoint: str | Path, out: str | Path) -> Path:
+    """``racer export``: load the checkpoint's policy module and export it with its contract."""
+    from offline.learning.agents import load_policy_module
+
+    checkpoint = Path(checkpoint)
+    if checkpoint.is_dir():  # a training directory: its latest checkpoint
+        checkpoint = checkpoint / "checkpoint.pt"
+    if not checkpoint.is_file():
+        raise ConfigError(f"checkpoint {checkpoint} does not exist")
+    try:
+        module, meta = load_policy_module(checkpoint)
+    except (KeyError, RuntimeError, EOFError, ValueError, OSError) as exc:
+        raise ConfigError(f"{checkpoint} is not a readable training checkpoint: {exc}") from None
+    contract, training = contract_from_metadata(meta)
+    return export_module(module, out, contract, training)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("checkpoint", help="a checkpoint of `racer train` (DIR/checkpoint.pt, or DIR)")
+    parser.add_argument("--out", required=True, help="the ONNX policy to write, e.g. models/td3.onnx")
+
+
+def run(args: argparse.Namespace) -> int:
+    path = export_checkpoint(args.checkpoint, args.out)
+    from onboard.control.policy import Policy
+
+    contract = Policy(path).contract
+    keys = ("algorithm", "training_preset", "training_noise", "training_seed")
+    shown = {k: contract.metadata.get(k) for k in keys}
+    print(f"wrote {path}: {json.dumps(shown)}; onnxruntime matches torch within {TOLERANCE:g}")
+    return 0

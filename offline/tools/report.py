@@ -1,0 +1,265 @@
+"""`racer report`: the paper's real-world table from the robot's field-evaluation logs.
+
+For every run (one field log, onboard/daemon/fieldlog.py) the report takes the policy, the track label and
+the start position from the header, and measures from the cycle lines:
+
+- finished: the run stopped on the finish marker;
+- progress (the paper's completion): highest marker pair reached / marker pairs of the track, 100 %
+  for a finished run. A pair is reached when it is the daemon's current pair (lowest visible odd and
+  even id; pair k is ids 2k-1, 2k). The number of pairs comes from the header's ``track.pairs``, else
+  from its ``track.spec`` (offline/world/track.py), else from the track label read as a spec (``left``,
+  ``straight``, ``right``, ``oval-cw``...). Without any, the run counts for Finish % only.
+
+Groups: per policy x track x start, per policy x track (start "all") and per policy (track "all"), each
+with runs, Finish % (share of finished runs) and AVG Distance % (mean progress). Printed as the
+paper's table (a column pair per track plus the total) and, with --json, --markdown and --plots, as a
+JSON list of groups, a Markdown file, and per-run plots of the odometry path and of w over time.
+Stop reasons are counted per policy.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections import Counter, defaultdict
+from dataclasses import dataclass
+from pathlib import Path
+
+from onboard.daemon.fieldlog import FieldLog, find_logs, read_log
+from onboard.errors import RacerError
+
+ALL = "all"
+PAPER_TRACK_ORDER = ("left", "straight", "right")  # the paper's columns; other labels follow by name
+
+
+@dataclass(frozen=True)
+class RunSummary:
+    path: Path
+    policy: str
+    track: str
+    start: str
+    finished: bool
+    highest_pair: int
+    pairs: int | None
+    stop_reason: str
+    cycles: int
+
+    @property
+    def progress(self) -> float | None:
+        if self.finished:
+            return 1.0
+        return None if not self.pairs else min(1.0, self.highest_pair / self.pairs)
+
+
+def track_pairs(track: dict) -> int | None:
+    """Marker pairs of the logged track: recorded, or built from its spec (or its label as a spec)."""
+    if track.get("pairs"):
+        return int(track["pairs"])
+    from offline.world.track import build_track
+
+    for spec in (track.get("spec"), track.get("label")):
+        if spec:
+            try:
+                return build_track(str(spec)).num_pairs
+            except RacerError:
+                continue
+    return None
+
+
+def policy_label(header: dict) -> str:
+    source = str((header.get("policy") or {}).get("source") or "unknown")
+    return Path(source).stem if source.endswith(".onnx") else source
+
+
+def summarise(log: FieldLog) -> RunSummary:
+    track = log.track
+    highest = max((c["pair"]["index"] for c in log.cycles if c.get("pair")), default=0)
+    stops = [c["safety"]["stop"] for c in log.cycles if (c.get("safety") or {}).get("stop")]
+    if log.footer is not None:
+        reason = log.footer.get("stop_reason") or "unknown"
+    else:
+        reason = stops[-1] if stops else "no footer"
+    return RunSummary(
+        path=log.path,
+        policy=policy_label(log.header),
+        track=str(track.get("label") or "track"),
+        start=str(track.get("start") or "?"),
+        finished=reason == "finish",
+        highest_pair=int(highest),
+        pairs=track_pairs(track),
+        stop_reason=reason,
+        cycles=len(log.cycles),
+    )
+
+
+def group(runs: list[RunSummary]) -> list[dict]:
+    """Groups per policy x track x start, policy x track, and policy, in first-seen order."""
+    buckets: dict[tuple[str, str, str], list[RunSummary]] = defaultdict(list)
+    for run in runs:
+        for key in ((run.policy, run.track, run.start), (run.policy, run.track, ALL), (run.policy, ALL, ALL)):
+            buckets[key].append(run)
+    groups = []
+    for (policy, track, start), members in buckets.items():
+        progress = [r.progress for r in members if r.progress is not None]
+        groups.append(
+            {
+                "policy": policy,
+                "track": track,
+                "start": start,
+                "runs": len(members),
+                "finish_pct": round(100.0 * sum(r.finished for r in members) / len(members), 2),
+                "avg_distance_pct": round(100.0 * sum(progress) / len(progress), 2) if progress else None,
+            }
+        )
+
+    def rank(track: str) -> tuple[int, str]:
+        if track == ALL:
+            return len(PAPER_TRACK_ORDER) + 1, ""
+        known = track in PAPER_TRACK_ORDER
+        return (PAPER_TRACK_ORDER.index(track) if known else len(PAPER_TRACK_ORDER)), track
+
+    groups.sort(key=lambda g: (g["policy"], rank(g["track"]), g["start"] == ALL, g["start"]))
+    return groups
+
+
+def _pct(value: float | None) -> str:
+    return "-" if value is None else f"{value:.2f}"
+
+
+def table_rows(groups: list[dict]) -> tuple[list[str], list[list[str]]]:
+    """The paper's layout: a row per policy; Finish % and AVG Distance % per track, then the total."""
+    tracks = list(dict.fromkeys(g["track"] for g in groups if g["track"] != ALL))
+    header = ["Model"]
+    for name in [*tracks, "Total"]:
+        header += [f"{name} Finish %", f"{name} AVG Distance %"]
+    rows = []
+    for policy in dict.fromkeys(g["policy"] for g in groups):
+        index = {(g["track"], g["start"]): g for g in groups if g["policy"] == policy}
+        row = [policy]
+        for track in [*tracks, ALL]:
+            g = index.get((track, ALL))
+            row += [_pct(g["finish_pct"]), _pct(g["avg_distance_pct"])] if g else ["", ""]
+        rows.append(row)
+    return header, rows
+
+
+def detail_rows(groups: list[dict]) -> tuple[list[str], list[list[str]]]:
+    header = ["Model", "Track", "Start", "Runs", "Finish %", "AVG Distance %"]
+    rows = [
+        [
+            g["policy"],
+            g["track"],
+            g["start"],
+            str(g["runs"]),
+            _pct(g["finish_pct"]),
+            _pct(g["avg_distance_pct"]),
+        ]
+        for g in groups
+    ]
+    return header, rows
+
+
+def text_table(header: list[str], rows: list[list[str]]) -> str:
+    widths = [max(len(r[i]) for r in [header, *rows]) for i in range(len(header))]
+    lines = ["  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)).rstrip() for r in [header, *rows]]
+    lines.insert(1, "  ".join("-" * w for w in widths))
+    return "\n".join(lines)
+
+
+def markdown_table(header: list[str], rows: list[list[str]]) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
+    lines += ["| " + " | ".join(r) + " |" for r in rows]
+    return "\n".join(lines)
+
+
+def stop_reasons(runs: list[RunSummary]) -> dict[str, dict[str, int]]:
+    counts: dict[str, Counter] = defaultdict(Counter)
+    for run in runs:
+        counts[run.policy][run.stop_reason] += 1
+    return {policy: dict(c.most_common()) for policy, c in counts.items()}
+
+
+def plot_run(log: FieldLog, run: RunSummary, out_dir: Path) -> Path:
+    """The odometry path (m) and w over time (rad/s) of one run, as a PNG."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    cycles = log.cycles
+    odom = [c["odom"] for c in cycles if c.get("odom")]
+    t0 = cycles[0]["t"] if cycles else 0.0
+    t = [c["t"] - t0 for c in cycles]
+    fig, (ax_path, ax_w) = plt.subplots(1, 2, figsize=(11, 4.5))
+    if odom:
+        ax_path.plot([o[0] for o in odom], [o[1] for o in odom], "-", lw=1.5)
+        ax_path.plot(odom[0][0], odom[0][1], "go", label="start")
+        ax_path.plot(odom[-1][0], odom[-1][1], "rs", label=f"stop: {run.stop_reason}")
+        ax_path.legend(loc="best", fontsize=8)
+    ax_path.set(xlabel="x (m)", ylabel="y (m)", title="odometry path")
+    ax_path.set_aspect("equal", adjustable="datalim")
+    ax_path.grid(alpha=0.3)
+    ax_w.step(t, [c.get("w") or 0.0 for c in cycles], where="post", label="w sent")
+    w_policy = [c.get("w_policy") or 0.0 for c in cycles]
+    ax_w.step(t, w_policy, "--", where="post", lw=1, label="w of the policy")
+    ax_w.set(xlabel="time (s)", ylabel="angular velocity (rad/s)", title="w over time")
+    ax_w.legend(loc="best", fontsize=8)
+    ax_w.grid(alpha=0.3)
+    progress = "-" if run.progress is None else f"{100 * run.progress:.0f} %"
+    fig.suptitle(f"{run.policy} on {run.track} from {run.start}: {progress} ({log.path.name})", fontsize=10)
+    fig.tight_layout()
+    out_dir.mkdir(parents=True, exist_ok=True)
+    out = out_dir / f"{log.path.stem}.png"
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("logs", nargs="+", metavar="LOGS_OR_DIRS", help="field logs, or directories of them")
+    parser.add_argument("--json", metavar="OUT", help="write the groups as a JSON list")
+    parser.add_argument("--markdown", metavar="OUT", help="write the tables as Markdown")
+    parser.add_argument("--plots", metavar="DIR", help="write a path and w plot per run")
+
+
+def run(args: argparse.Namespace) -> int:
+    paths = find_logs(args.logs)
+    if not paths:
+        raise RacerError(f"no field logs (*.jsonl) in {' '.join(args.logs)}")
+    logs = [read_log(p) for p in paths]
+    for log in logs:
+        for warning in log.warnings:
+            sys.stderr.write(f"racer report: warning: {warning}\n")
+    runs = [summarise(log) for log in logs]
+    for track in sorted({r.track for r in runs if r.pairs is None and not r.finished}):
+        sys.stderr.write(
+            f"racer report: warning: track {track!r}: number of pairs unknown (set run.pairs or "
+            "run.track_spec); its unfinished runs are left out of AVG Distance %\n"
+        )
+    groups = group(runs)
+    reasons = stop_reasons(runs)
+
+    paper, detail = table_rows(groups), detail_rows(groups)
+    print(f"{len(runs)} run(s) from {len(paths)} log(s)\n")
+    print(text_table(*paper) + "\n")
+    print(text_table(*detail) + "\n")
+    for policy, counts in reasons.items():
+        print(f"stop reasons, {policy}: " + ", ".join(f"{k} {v}" for k, v in counts.items()))
+
+    if args.json:
+        Path(args.json).write_text(json.dumps(groups, indent=2) + "\n")
+    if args.markdown:
+        lines = ["# Real-world runs", "", markdown_table(*paper), "", "## Per start position", ""]
+        lines += [markdown_table(*detail), "", "## Stop reasons", ""]
+        lines += [
+            markdown_table(
+                ["Model", "Reason", "Runs"],
+                [[p, k, str(v)] for p, c in reasons.items() for k, v in c.items()],
+            )
+        ]
+        Path(args.markdown).write_text("\n".join(lines) + "\n")
+    if args.plots:
+        for log, summary in zip(logs, runs, strict=True):
+            plot_run(log, summary, Path(args.plots))
+    return 0

@@ -1,0 +1,1 @@
+"""What turns a state into a command: the ONNX policy runtime and the pursuit baseline."""

@@ -1,0 +1,122 @@
+"""The policy runtime: an ONNX policy (or the pursuit baseline) -> angular velocity in rad/s.
+
+The robot's daemon and the offline evaluation both drive through this module, batched, so the
+simulated tables measure the code path the robot runs. No torch here: onnxruntime only.
+
+A policy file is an ONNX model with one input ``obs`` float32 [batch, 12] (the raw observation of
+onboard/perception/state.py; any scaling lives inside the model) and one output, ``action`` [batch, 1] in
+[-1, 1] (TD3) or ``q_values`` [batch, len(table)] (DQN), with the contract in its metadata_props
+(onboard/contract.py). A file whose contract or shapes this runtime does not speak is refused with a
+ConfigError before anything moves.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from onboard import contract as C
+from onboard.errors import ConfigError
+
+PURSUIT = "pursuit"
+
+
+class Policy:
+    """An ONNX policy: ``act(state (N, 12), theta (N,)) -> (N,)`` angular velocity, rad/s.
+
+    Learned policies ignore ``theta`` (the heading error to the marker pair); it is part of the call so
+    the pursuit baseline and a learned policy are interchangeable.
+    """
+
+    def __init__(self, path: str | Path):
+        import onnxruntime as ort
+
+        self.path = Path(path)
+        if not self.path.is_file():
+            raise ConfigError(f"policy file {self.path} does not exist")
+        options = ort.SessionOptions()
+        # One thread: the robot runs one state per cycle, and evaluation batches are large enough.
+        options.intra_op_num_threads = 1
+        options.inter_op_num_threads = 1
+        options.log_severity_level = 3
+        try:
+            self._session = ort.InferenceSession(
+                str(self.path), sess_options=options, providers=["CPUExecutionProvider"]
+            )
+        except Exception as exc:  # onnxruntime raises its own exception types for a bad file
+            first_line = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+            raise ConfigError(f"{self.path} is not a loadable ONNX policy: {first_line}") from None
+        metadata = dict(self._session.get_modelmeta().custom_metadata_map)
+        self.contract = C.parse_contract(metadata, source=str(self.path))
+        self._check_signature()
+        self._output_name = C.OUTPUT_NAMES[self.contract.algorithm]
+
+    def _check_signature(self) -> None:
+        """The model's input and output names, types and shapes must be the contract's."""
+        where = str(self.path)
+        inputs, outputs = self._session.get_inputs(), self._session.get_outputs()
+        if [i.name for i in inputs] != [C.INPUT_NAME]:
+            raise ConfigError(f"{where}: inputs are {[i.name for i in inputs]}, expected ['{C.INPUT_NAME}']")
+        (obs,) = inputs
+        if obs.type != "tensor(float)":
+            raise ConfigError(f"{where}: input '{C.INPUT_NAME}' is {obs.type}, expected tensor(float)")
+        _check_shape(where, C.INPUT_NAME, obs.shape, C.OBS_SIZE)
+        algorithm = self.contract.algorithm
+        name = C.OUTPUT_NAMES[algorithm]
+        width = 1 if algorithm == "td3" else len(self.contract.angular_velocities_rad_s)
+        matching = [o for o in outputs if o.name == name]
+        if not matching:
+            raise ConfigError(
+                f"{where}: a {algorithm} policy needs an output '{name}', it has {[o.name for o in outputs]}"
+            )
+        _check_shape(where, name, matching[0].shape, width)
+
+    def outputs(self, state: np.ndarray) -> np.ndarray:
+        """The model's raw output for a batch of states: (N, 1) actions or (N, len(table)) Q-values."""
+        state = np.ascontiguousarray(state, dtype=np.float32)
+        if state.ndim != 2 or state.shape[1] != C.OBS_SIZE:
+            raise ValueError(f"state must be (N, {C.OBS_SIZE}), got {state.shape}")
+        (out,) = self._session.run([self._output_name], {C.INPUT_NAME: state})
+        return out
+
+    def act(self, state: np.ndarray, theta: np.ndarray | None = None, has_pair=None) -> np.ndarray:
+        """Angular velocity, rad/s, (N,) float64: TD3 a * max; DQN the table entry of argmax Q."""
+        out = self.outputs(state)
+        if self.contract.algorithm == "td3":
+            return C.td3_angular_velocity(out[:, 0], self.contract.max_angular_velocity_rad_s)
+        return C.dqn_angular_velocity(np.argmax(out, axis=1), self.contract.angular_velocities_rad_s)
+
+
+class PursuitPolicy:
+    """The baseline: steer toward the marker pair's midpoint (onboard/control/pursuit.py), same interface."""
+
+    def __init__(self):
+        from onboard.control.pursuit import pursuit_angular_velocity
+
+        self._steer = pursuit_angular_velocity
+        self.path = None
+        self.contract = C.PolicyContract(algorithm=PURSUIT, metadata={"algorithm": PURSUIT})
+
+    def act(self, state: np.ndarray, theta: np.ndarray, has_pair=None) -> np.ndarray:
+        """Angular velocity, rad/s, (N,). ``has_pair`` defaults to all True: theta is 0 without a pair."""
+        theta = np.asarray(theta, dtype=np.float64)
+        if has_pair is None:
+            has_pair = np.ones(theta.shape, dtype=bool)
+        max_w = self.contract.max_angular_velocity_rad_s
+        return np.asarray(self._steer(theta, np.asarray(has_pair, dtype=bool), max_w=max_w), dtype=np.float64)
+
+
+def load_policy(path_or_name: str | Path) -> Policy | PursuitPolicy:
+    """An ONNX policy file, or ``"pursuit"`` for the baseline. Raises ConfigError on a refused file."""
+    if str(path_or_name) == PURSUIT:
+        return PursuitPolicy()
+    return Policy(path_or_name)
+
+
+def _check_shape(where: str, name: str, shape, width: int) -> None:
+    """[batch, width] with a dynamic batch dimension (a name or None in onnxruntime's view)."""
+    if len(shape) != 2 or shape[1] != width:
+        raise ConfigError(f"{where}: '{name}' has shape {list(shape)}, expected [batch, {width}]")
+    if isinstance(shape[0], int):
+        raise ConfigError(f"{where}: '{name}' has a fixed batch size {shape[0]}, expected a dynamic batch")
