@@ -17,8 +17,6 @@ file through onboard.control.policy, exactly as the robot will. Any failure remo
 
 from __future__ import annotations
 
-import argparse
-import json
 import os
 import tempfile
 import warnings
@@ -175,19 +173,3 @@ def export_checkpoint(checkpoint: str | Path, out: str | Path) -> Path:
         raise ConfigError(f"{checkpoint} is not a readable training checkpoint: {exc}") from None
     contract, training = contract_from_metadata(meta)
     return export_module(module, out, contract, training)
-
-
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("checkpoint", help="a checkpoint of `racer train` (DIR/checkpoint.pt, or DIR)")
-    parser.add_argument("--out", required=True, help="the ONNX policy to write, e.g. models/td3.onnx")
-
-
-def run(args: argparse.Namespace) -> int:
-    path = export_checkpoint(args.checkpoint, args.out)
-    from onboard.control.policy import Policy
-
-    contract = Policy(path).contract
-    keys = ("algorithm", "training_preset", "training_noise", "training_seed")
-    shown = {k: contract.metadata.get(k) for k in keys}
-    print(f"wrote {path}: {json.dumps(shown)}; onnxruntime matches torch within {TOLERANCE:g}")
-    return 0

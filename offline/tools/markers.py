@@ -13,18 +13,15 @@ one per A4 page.
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
 import cv2
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.backends.backend_pdf import PdfPages
 from matplotlib.figure import Figure
 from matplotlib.patches import Rectangle
 
 from onboard import contract as C
-from onboard.errors import ConfigError, RacerError
-from onboard.perception.detect import aruco_dictionary
+from onboard.errors import ConfigError
 
 PAPER_MM = {"a4": (210.0, 297.0), "letter": (215.9, 279.4)}
 MARGIN_MM = 10.0
@@ -147,39 +144,3 @@ def sheet(ids: list[int], dictionary, size_mm: float, paper_mm: tuple[float, flo
     )
     ax.text(width - MARGIN_MM, y + 2.5, title, ha="right", va="top", fontsize=7, color="0.4")
     return figure
-
-
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--ids", type=parse_ids, default=parse_ids("0-180"), help="e.g. 0-180 or 1,2,7-9")
-    parser.add_argument("--size-mm", type=float, default=DEFAULT_SIZE_MM, help="black square edge, mm")
-    parser.add_argument("--out", required=True, help="folder for sheet-NNN.png and markers.pdf")
-    parser.add_argument("--paper", choices=sorted(PAPER_MM), default="a4")
-    parser.add_argument("--dictionary", default="DICT_4X4_1000")
-    parser.add_argument("--dpi", type=int, default=300, help="PNG resolution")
-
-
-def run(args: argparse.Namespace) -> int:
-    if not args.size_mm > 0:
-        raise ConfigError(f"--size-mm must be positive, got {args.size_mm}")
-    dictionary = aruco_dictionary(args.dictionary)
-    count = dictionary.bytesList.shape[0]
-    if args.ids[-1] >= count:
-        raise ConfigError(f"{args.dictionary} holds ids 0..{count - 1}; asked for {args.ids[-1]}")
-    paper = PAPER_MM[args.paper]
-    columns, rows, _, _ = layout(paper, args.size_mm)
-    per_page = columns * rows
-    out = Path(args.out)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise RacerError(f"cannot create {out}: {exc.strerror}") from None
-    pages = [args.ids[i : i + per_page] for i in range(0, len(args.ids), per_page)]
-    with PdfPages(out / "markers.pdf") as pdf:
-        for number, ids in enumerate(pages, start=1):
-            title = f"{args.dictionary} ids {ids[0]}-{ids[-1]}, page {number}/{len(pages)}"
-            figure = sheet(ids, dictionary, args.size_mm, paper, title)
-            figure.savefig(out / f"sheet-{number:03d}.png", dpi=args.dpi)
-            pdf.savefig(figure)
-    layout_text = f"{per_page} markers of {args.size_mm:.1f} mm per {args.paper} page"
-    print(f"wrote {len(pages)} sheets ({layout_text}) and markers.pdf to {out}")
-    return 0

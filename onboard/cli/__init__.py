@@ -17,15 +17,19 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
     "onboard": ("onboard.cli.onboard", "onboard", "run the robot daemon: camera -> policy -> Kobuki at 5 Hz"),
     "detect": ("onboard.cli.detect", "onboard", "detect ArUco markers from a camera and print the state"),
     "calibrate": ("onboard.cli.calibrate", "onboard", "camera intrinsics from a ChArUco board"),
-    "markers": ("offline.tools.markers", "offline", "printable marker sheets (PNG and PDF) at true size"),
-    "report": ("offline.tools.report", "offline", "the paper's real-world table from field-evaluation logs"),
+    "markers": ("offline.cli.markers", "offline", "printable marker sheets (PNG and PDF) at true size"),
+    "report": ("offline.cli.report", "offline", "the paper's real-world table from field-evaluation logs"),
     "track": ("offline.cli.track", "offline", "show a track spec as a top-down picture"),
     "render": ("offline.cli.render", "offline", "render a camera frame of a track from a robot pose"),
-    "train": ("offline.learning.train", "offline", "train a DQN or TD3 policy in the simulator"),
-    "export": ("offline.learning.export", "offline", "export a checkpoint to an ONNX policy with its contract"),
-    "evaluate": ("offline.learning.evaluate", "offline", "the paper's simulated tables for a policy or the baseline"),
+    "train": ("offline.cli.train", "offline", "train a DQN or TD3 policy in the simulator"),
+    "export": ("offline.cli.export", "offline", "export a checkpoint to an ONNX policy with its contract"),
+    "evaluate": (
+        "offline.cli.evaluate", "offline", "the paper's simulated tables for a policy or the baseline"
+    ),
     "sil": ("offline.cli.sil", "offline", "software in the loop: the onboard daemon races the simulator"),
-    "demo": ("offline.cli.demo", "offline", "one oval lap in software in the loop with the shipped TD3 policy"),
+    "demo": (
+        "offline.cli.demo", "offline", "one oval lap in software in the loop with the shipped TD3 policy"
+    ),
 }
 
 

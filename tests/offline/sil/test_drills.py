@@ -10,7 +10,9 @@ import math
 
 import numpy as np
 
-from offline.sil.session import CAMERAS, SilSession, SimCamera, VirtualClock, World, run_once
+from offline.sil.camera import CAMERAS, SimCamera
+from offline.sil.session import SilSession, run_once
+from offline.sil.world import VirtualClock, World
 from onboard.daemon.fieldlog import read_log
 
 SHORT = "0x8"  # a straight of 8 pairs: the finish marker (3 units past pair 8) is seen in 17 cycles

@@ -1,0 +1,71 @@
+"""The software in the loop's camera: frames rendered from the world's true pose at 30 fps ticks."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from offline.sil.world import CAMERA_FPS, World
+from onboard.camera import D435_640X480, Frame, FrameSource, Intrinsics
+
+
+class SimCamera(FrameSource):
+    """The ``sim`` camera: the frame of the newest 30 fps tick at or before the virtual now.
+
+    Frames are rendered lazily, only when read, by offline/world/render.py from the true pose the world
+    recorded at that tick, with the markers that exist for the robot then (World.window); their
+    timestamps are the tick times on the virtual clock. Faults for the drills: ``covered`` (a hand over
+    the lens: a dark frame without markers) and ``frozen`` (the source keeps handing out the last
+    frame it had, with its old timestamp, as a hung camera driver does). A frame's BGR image is its grey
+    render seen as three channels of one plane (a read-only view, no copy), which the detector reads
+    without a colour conversion.
+    """
+
+    def __init__(self, world: World, intrinsics: Intrinsics, **effects):
+        from offline.world.render import MarkerRenderer, Markers
+
+        self.world = world
+        self.intrinsics = intrinsics
+        self.effects = effects  # keyword arguments of MarkerRenderer.render (blur, noise, ...)
+        self._all = Markers.of_track(world.track)
+        self._renderer = MarkerRenderer(self._all, intrinsics)
+        self._window: slice | None = None
+        self.covered = False
+        self.frozen = False
+        self._frame: Frame | None = None
+        self.rendered = 0  # frames rendered so far (the daemon reads one per cycle)
+
+    def latest(self) -> Frame | None:
+        tick = self.world.camera_tick
+        if self.frozen or (self._frame is not None and self._frame.seq == tick):
+            return self._frame
+        if self.covered:
+            grey = np.full((self.intrinsics.height, self.intrinsics.width), 20, dtype=np.uint8)
+        else:
+            self._use_window(self.world.window())
+            grey = self._renderer.render_grey(self.world.tick_pose, **self.effects)
+        self.rendered += 1
+        self._frame = Frame(np.broadcast_to(grey[:, :, None], (*grey.shape, 3)), tick / CAMERA_FPS, tick)
+        return self._frame
+
+    def _use_window(self, window: slice) -> None:
+        if window != self._window:
+            from offline.world.render import Markers
+
+            m = self._all
+            subset = Markers(m.ids[window], m.xy[window], m.normal_yaw[window], m.height[window])
+            self._renderer.markers = subset
+            self._window = window
+
+    @property
+    def lost(self) -> bool:
+        return False
+# --- one run ----------------------------------------------------------------------------------------
+# The sim camera's intrinsics: the robot's D435 colour stream, or the simulator's "paper" camera (the
+# stock 60 degree Gazebo camera the paper trained with), to compare SIL with `racer evaluate --camera`.
+_PAPER_FOCAL_PX = 320 / math.tan(math.radians(30))  # 60 degrees over 640 px
+CAMERAS = {
+    "d435": D435_640X480,
+    "paper": Intrinsics.pinhole(640, 480, fx=_PAPER_FOCAL_PX, fy=_PAPER_FOCAL_PX, cx=320, cy=240),
+}

@@ -1,0 +1,258 @@
+"""The world of software in the loop: the robot's true pose from the Kobuki emulator, the virtual
+clock that advances it, and the simulator's window and crash rule applied to it.
+
+How the world keeps the serial line deterministic is told in offline/sil/session.py's docstring.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from kobuki.emulator import FEEDBACK_PERIOD_S as EMULATOR_FEEDBACK_PERIOD_S
+from onboard import contract as C
+
+CAMERA_FPS = 30.0  # the D435 colour stream
+# Wall-clock bound of the two hand-overs with the driver's threads (see the module docstring). It is
+# only reached when a fault keeps bytes from arriving (a corrupted last packet); normally a hand-over
+# takes microseconds, but on a loaded machine the driver's thread may wait long for a core, and giving
+# up early would make the driver see a stale link.
+HANDOVER_TIMEOUT_S = 1.0
+HANDOVER_POLL_S = 0.0002
+# Virtual times closer than this are the same instant: cycle times add up periods in floating point.
+SAME_INSTANT_S = 1e-9
+
+
+# --- the clock --------------------------------------------------------------------------------------
+class VirtualClock:
+    """Virtual seconds; ``sleep_until(t)`` advances ``world`` to ``t``.
+
+    ``realtime`` paces virtual time to the wall clock (a lap then takes as long as on the robot).
+    ``now()`` is safe to call from other threads (the driver's): it reads one float.
+    """
+
+    def __init__(self, world: World | None = None, *, start_s: float = 0.0, realtime: bool = False):
+        self.world = world
+        self.realtime = realtime
+        self._now = float(start_s)
+        self._wall_origin: tuple[float, float] | None = None  # (virtual, wall) when pacing began
+
+    def now(self) -> float:
+        return self._now
+
+    def sleep_until(self, t: float) -> None:
+        if float(t) <= self._now:
+            return
+        if self.world is None:
+            self.advance(t)
+        else:
+            self.world.advance_to(t)  # steps the world and calls advance() along the way
+
+    def sleep(self, seconds: float) -> None:
+        self.sleep_until(self._now + seconds)
+
+    def advance(self, t: float) -> None:
+        """Move the reading forward to ``t`` (with ``realtime``, not before the wall clock is there)."""
+        t = float(t)
+        if t <= self._now:
+            return
+        if self.realtime:
+            if self._wall_origin is None:
+                self._wall_origin = (self._now, time.monotonic())
+            virtual0, wall0 = self._wall_origin
+            delay = wall0 + (t - virtual0) - time.monotonic()
+            if delay > 0:
+                time.sleep(delay)
+        self._now = t
+
+
+# --- the world --------------------------------------------------------------------------------------
+BUMPER_CENTRE = 0x02  # Kobuki basic sensor data bumper bits: 0x01 right, 0x02 centre, 0x04 left
+_FOLLOW_WINDOW = np.arange(-2, 6)  # centre-line pieces searched around the robot's last one
+
+
+@dataclass(frozen=True)
+class Crash:
+    """The robot touched a marker: when (virtual s), which marker, how close (units)."""
+
+    t: float
+    marker_id: int
+    distance_units: float
+
+
+class World:
+    """The simulated track and the emulated base, stepped together on the virtual clock.
+
+    ``advance_to(t)`` integrates the emulator up to ``t``, stopping on the way only where something
+    happens: at the newest camera tick at or before ``t`` (the true pose there is what
+    :class:`SimCamera` renders; the daemon reads at cycle times, which are ticks) and at the events
+    scheduled for a drill. At ``t`` it records the true pose (the path), follows the robot's arc length
+    along the centre line and applies the crash rule, once per control cycle as the simulator does
+    once per step. At both ends it hands over with the driver (module docstring); ``driver`` is None
+    until the driver is open.
+
+    Like the simulator (offline/world/sim.py), the robot only meets the stretch of track from WORLD_BEHIND
+    units behind to the camera's range + WORLD_AHEAD ahead of its arc length: on a closed track (the
+    ovals) the lap's last pairs and the finish marker lie over the start and must not be seen, or
+    touched, before the end of the lap.
+    """
+
+    def __init__(self, track, emulator, clock: VirtualClock, *, start: str = "C",
+                 unit_length_m: float = C.UNIT_LENGTH_M, camera_range_units: float | None = None):
+        from offline.world.sim import WORLD_AHEAD, WORLD_BEHIND, CameraModel
+        from offline.world.track import CENTERLINE_STEP
+
+        if camera_range_units is None:  # the simulated camera's depth range (the paper's Gazebo clip)
+            camera_range_units = CameraModel().max_range
+
+        self.track = track
+        self.emulator = emulator
+        self.clock = clock
+        clock.world = self
+        self.unit_length_m = unit_length_m
+        self.driver = None
+        self.crash: Crash | None = None
+        self.on_advance: Callable[[World], None] | None = None  # called at the end of every advance
+        self._events: list[tuple[float, int, Callable[[], None]]] = []
+        self.handover_timeouts = 0  # hand-overs that waited in vain (faults on the line)
+        # Arc length of every marker along the centre line (finish: the track's end), for the window.
+        self._marker_s = np.append(np.repeat(track.pair_s, 2), track.length)
+        # The simulator's reach, measured from the robot's centre-line vertex (hence one vertex step).
+        self._behind, self._ahead = WORLD_BEHIND, CENTERLINE_STEP + camera_range_units + WORLD_AHEAD
+        self._line_a = track.centerline[:-1]
+        self._line_ab = np.diff(track.centerline, axis=0)
+        self._line_len2 = np.maximum(np.einsum("ij,ij->i", self._line_ab, self._line_ab), 1e-18)
+        self._vertex = 0
+        self.s = 0.0  # the robot's arc length along the centre line, units
+        x, y, yaw = track.start_pose(start)
+        emulator.set_pose(x * unit_length_m, y * unit_length_m, yaw)
+        self.camera_tick = math.floor((clock.now() + SAME_INSTANT_S) * CAMERA_FPS)  # newest tick
+        self.tick_pose = self.pose_units()  # the true pose at that tick
+        self.path: list[tuple[float, float, float, float]] = []  # (t, x, y, yaw) per advance, units
+        self._observe()
+
+    # ground truth
+    def pose_units(self) -> tuple[float, float, float]:
+        """The robot's true pose (x, y, yaw) now: world track units and rad."""
+        x_m, y_m, yaw = self.emulator.pose
+        return x_m / self.unit_length_m, y_m / self.unit_length_m, yaw
+
+    def progress(self) -> float:
+        """Fraction of the track's pair midpoints passed (0..1), from the arc length as the simulator."""
+        return float(self.track.progress_at(self.s))
+
+    def window(self) -> slice:
+        """The markers that exist for the robot now (indices into the track's marker arrays)."""
+        vertex_s = float(self.track.centerline_s[self._vertex])
+        lo = np.searchsorted(self._marker_s, vertex_s - self._behind, side="left")
+        hi = np.searchsorted(self._marker_s, vertex_s + self._ahead, side="right")
+        return slice(int(lo), int(hi))
+
+    def schedule(self, t: float, action: Callable[[], None]) -> None:
+        """Run ``action`` when virtual time reaches ``t`` (s), e.g. a fault of a drill."""
+        self._events.append((float(t), len(self._events), action))
+        self._events.sort(key=lambda e: e[:2])
+
+    # stepping
+    def advance_to(self, t: float) -> None:
+        self._deliver_commands()
+        # The newest camera tick at or before t; a cycle time a rounding error short of a tick is that
+        # tick (the daemon adds up periods).
+        tick = math.floor((t + SAME_INSTANT_S) * CAMERA_FPS)
+        tick_t = tick / CAMERA_FPS
+        while self.clock.now() < t:
+            stop = t
+            if self._events and self._events[0][0] < t - SAME_INSTANT_S:
+                stop = self._events[0][0]
+            if tick > self.camera_tick and self.clock.now() < tick_t < stop - SAME_INSTANT_S:
+                stop = tick_t
+            if self.clock.realtime:  # paced: feedback streams packet by packet, as from the base
+                stop = min(stop, self.clock.now() + EMULATOR_FEEDBACK_PERIOD_S)
+            # The clock first: feedback emitted in this step is received at its end, so the newest
+            # packet's receive time (the driver's link check) is the same in every run.
+            dt = max(0.0, stop - self.clock.now())
+            self.clock.advance(stop)
+            self.emulator.step(dt)
+            if tick > self.camera_tick and stop >= tick_t - SAME_INSTANT_S:
+                self.camera_tick, self.tick_pose = tick, self.pose_units()
+            while self._events and self._events[0][0] <= stop + SAME_INSTANT_S:
+                self._events.pop(0)[2]()
+                self._deliver_commands()
+        self._observe()
+        self._await_feedback()
+
+    def _observe(self) -> None:
+        """At the end of an advance: the path, the arc length, the crash rule, the progress callback."""
+        pose = self.pose_units()
+        self.path.append((self.clock.now(), *pose))
+        self._follow_centerline(pose)
+        if self.crash is None:
+            self._check_crash(pose)
+        if self.on_advance is not None:
+            self.on_advance(self)
+
+    def _follow_centerline(self, pose) -> None:
+        """The nearest centre-line piece, searched near the last one (as offline/world/sim.py does)."""
+        pieces = np.clip(self._vertex + _FOLLOW_WINDOW, 0, len(self._line_a) - 1)
+        a, ab, len2 = self._line_a[pieces], self._line_ab[pieces], self._line_len2[pieces]
+        rel = np.asarray(pose[:2]) - a
+        t = np.clip(np.einsum("ij,ij->i", rel, ab) / len2, 0.0, 1.0)
+        d2 = np.sum((rel - t[:, None] * ab) ** 2, axis=1)
+        best = int(np.argmin(d2))
+        self._vertex = int(pieces[best])
+        self.s = float(self.track.centerline_s[self._vertex] + t[best] * math.sqrt(len2[best]))
+
+    def _check_crash(self, pose) -> None:
+        """The simulator's rule: true distance <= CRASH_DISTANCE_UNITS to any existing marker."""
+        window = self.window()
+        distance = np.hypot(*(self.track.marker_xy[window] - np.asarray(pose[:2])).T)
+        if distance.size == 0:
+            return
+        nearest = int(np.argmin(distance))
+        if distance[nearest] <= C.CRASH_DISTANCE_UNITS:
+            marker = int(self.track.marker_ids[window][nearest])
+            self.crash = Crash(self.clock.now(), marker, float(distance[nearest]))
+            self.emulator.set_bumper(BUMPER_CENTRE)
+
+    # hand-overs with the driver's threads
+    def _linked(self) -> bool:
+        """Both ends hold the line (no hand-over while the cable is pulled or the driver reconnects)."""
+        return self.driver is not None and self.driver.connected and self.emulator.connected
+
+    def _deliver_commands(self) -> None:
+        """Let the emulator read the pty until it holds the driver's last command (bounded wait)."""
+        if not self._linked():
+            return
+        deadline = time.monotonic() + HANDOVER_TIMEOUT_S
+        while True:
+            self.emulator.step(0.0)
+            if tuple(self.emulator.commanded) == tuple(self.driver.last_command):
+                return
+            if time.monotonic() > deadline:
+                self.handover_timeouts += 1
+                return
+            time.sleep(HANDOVER_POLL_S)
+
+    def _await_feedback(self) -> None:
+        """Wait until the driver has parsed the newest feedback packet the emulator wrote (bounded)."""
+        if not self._linked():
+            return
+        # The emulator stamps each packet with its emulated time in ms (16 bits, wrapping).
+        packets = math.floor((self.emulator.time_s + SAME_INSTANT_S) / EMULATOR_FEEDBACK_PERIOD_S)
+        expected_ms = round(packets * EMULATOR_FEEDBACK_PERIOD_S * 1000) & 0xFFFF
+        deadline = time.monotonic() + HANDOVER_TIMEOUT_S
+        while True:
+            newest = self.driver.latest("basic_sensor_data")
+            if newest is not None and newest[0].timestamp_ms == expected_ms:
+                return
+            if time.monotonic() > deadline:
+                self.handover_timeouts += 1
+                return
+            time.sleep(HANDOVER_POLL_S)
+
+
+# --- the camera -------------------------------------------------------------------------------------
