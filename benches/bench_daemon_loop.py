@@ -30,10 +30,11 @@ from kobuki.emulator import KobukiEmulator
 from offline.world.render import TrackRenderer
 from offline.world.track import build_track
 from onboard.camera import D435_640X480, Frame, FrameSource
+from onboard.clocks import MonotonicClock, VirtualClock
 from onboard.config import load_config
 from onboard.control.policy import load_policy
 from onboard.daemon.fieldlog import find_logs, read_log
-from onboard.daemon.loop import Daemon, MonotonicClock, VirtualClock
+from onboard.daemon.loop import Daemon
 from onboard.perception.detect import MarkerDetector
 
 FRAME_AGE_S = 1.0 / 30.0  # a 30 fps camera's newest frame is on average half of this old; take the worst

@@ -48,8 +48,9 @@ from pathlib import Path
 import numpy as np
 
 from offline.sil.camera import CAMERAS, SimCamera
-from offline.sil.world import SAME_INSTANT_S, Crash, VirtualClock, World
+from offline.sil.world import SAME_INSTANT_S, Crash, World
 from onboard import contract as C
+from onboard.clocks import VirtualClock
 from onboard.config import from_dict
 from onboard.errors import ConfigError
 

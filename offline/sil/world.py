@@ -15,6 +15,7 @@ import numpy as np
 
 from kobuki.emulator import FEEDBACK_PERIOD_S as EMULATOR_FEEDBACK_PERIOD_S
 from onboard import contract as C
+from onboard.clocks import VirtualClock
 
 CAMERA_FPS = 30.0  # the D435 colour stream
 # Wall-clock bound of the two hand-overs with the driver's threads (see the module docstring). It is
@@ -28,48 +29,6 @@ SAME_INSTANT_S = 1e-9
 
 
 # --- the clock --------------------------------------------------------------------------------------
-class VirtualClock:
-    """Virtual seconds; ``sleep_until(t)`` advances ``world`` to ``t``.
-
-    ``realtime`` paces virtual time to the wall clock (a lap then takes as long as on the robot).
-    ``now()`` is safe to call from other threads (the driver's): it reads one float.
-    """
-
-    def __init__(self, world: World | None = None, *, start_s: float = 0.0, realtime: bool = False):
-        self.world = world
-        self.realtime = realtime
-        self._now = float(start_s)
-        self._wall_origin: tuple[float, float] | None = None  # (virtual, wall) when pacing began
-
-    def now(self) -> float:
-        return self._now
-
-    def sleep_until(self, t: float) -> None:
-        if float(t) <= self._now:
-            return
-        if self.world is None:
-            self.advance(t)
-        else:
-            self.world.advance_to(t)  # steps the world and calls advance() along the way
-
-    def sleep(self, seconds: float) -> None:
-        self.sleep_until(self._now + seconds)
-
-    def advance(self, t: float) -> None:
-        """Move the reading forward to ``t`` (with ``realtime``, not before the wall clock is there)."""
-        t = float(t)
-        if t <= self._now:
-            return
-        if self.realtime:
-            if self._wall_origin is None:
-                self._wall_origin = (self._now, time.monotonic())
-            virtual0, wall0 = self._wall_origin
-            delay = wall0 + (t - virtual0) - time.monotonic()
-            if delay > 0:
-                time.sleep(delay)
-        self._now = t
-
-
 # --- the world --------------------------------------------------------------------------------------
 BUMPER_CENTRE = 0x02  # Kobuki basic sensor data bumper bits: 0x01 right, 0x02 centre, 0x04 left
 _FOLLOW_WINDOW = np.arange(-2, 6)  # centre-line pieces searched around the robot's last one

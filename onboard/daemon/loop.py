@@ -36,11 +36,12 @@ import socket
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any
 
 import numpy as np
 
 from onboard import contract as C
+from onboard.clocks import Clock, MonotonicClock
 from onboard.config import DaemonConfig
 from onboard.daemon import safety
 from onboard.daemon.fieldlog import FieldLogWriter
@@ -60,50 +61,6 @@ log = logging.getLogger("racer.daemon")
 
 CAMERA_STARTUP_TIMEOUT_S = 5.0  # wait this long for the first frame before the loop starts
 STATUS_EVERY_S = 1.0  # sd_notify STATUS rate
-
-
-class Clock(Protocol):
-    def now(self) -> float:
-        """Seconds on a monotonic time base (frames must be stamped on the same base)."""
-
-    def sleep_until(self, t: float) -> None:
-        """Return at ``t`` (at once when ``t`` has passed)."""
-
-
-class MonotonicClock:
-    """The robot's clock: time.monotonic, real sleeps."""
-
-    def now(self) -> float:
-        return time.monotonic()
-
-    def sleep_until(self, t: float) -> None:
-        delay = t - time.monotonic()
-        if delay > 0:
-            time.sleep(delay)
-
-
-class VirtualClock:
-    """Virtual seconds for tests and benchmarks: time moves only when the daemon sleeps.
-
-    With ``follow_compute`` the time spent computing between sleeps (perf_counter) also passes, so
-    a slow cycle is late on virtual time exactly as it would be on the robot, and deadline misses
-    count; sleeps are skipped either way.
-    """
-
-    def __init__(self, start_s: float = 0.0, *, follow_compute: bool = False):
-        self._t = float(start_s)
-        self._follow = follow_compute
-        self._mark = time.perf_counter()
-
-    def now(self) -> float:
-        if self._follow:
-            mark = time.perf_counter()
-            self._t += mark - self._mark
-            self._mark = mark
-        return self._t
-
-    def sleep_until(self, t: float) -> None:
-        self._t = max(self.now(), float(t))
 
 
 @dataclass(frozen=True)

@@ -12,7 +12,8 @@ import numpy as np
 
 from offline.sil.camera import CAMERAS, SimCamera
 from offline.sil.session import SilSession, run_once
-from offline.sil.world import VirtualClock, World
+from offline.sil.world import World
+from onboard.clocks import VirtualClock
 from onboard.daemon.fieldlog import read_log
 
 SHORT = "0x8"  # a straight of 8 pairs: the finish marker (3 units past pair 8) is seen in 17 cycles

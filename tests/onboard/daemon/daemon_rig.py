@@ -9,10 +9,11 @@ from collections.abc import Callable
 import numpy as np
 
 from onboard.camera import D435_640X480, Frame, FrameSource
+from onboard.clocks import VirtualClock
 from onboard.config import load_config
 from onboard.control.policy import load_policy
 from onboard.daemon.fieldlog import find_logs, read_log
-from onboard.daemon.loop import Daemon, VirtualClock
+from onboard.daemon.loop import Daemon
 
 SCENE_POSES = {
     # Scene name -> (renderer, pose on that renderer's track). "normal" and "low" render the straight

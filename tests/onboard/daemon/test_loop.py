@@ -16,7 +16,7 @@ from daemon_rig import Rig, wait_for, write_linear_td3_policy
 
 from kobuki.kinematics import velocity_to_speed_radius
 from onboard import contract as C
-from onboard.daemon.loop import VirtualClock
+from onboard.clocks import VirtualClock
 from onboard.daemon.notify import Notifier
 
 
