@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass, field
+from importlib import metadata as importlib_metadata
 
 import numpy as np
 
@@ -68,6 +69,17 @@ def dqn_angular_velocity(indices, table_rad_s=_DQN_TABLE_RAD_S) -> np.ndarray:
     return np.asarray(table_rad_s, dtype=np.float64)[np.asarray(indices, dtype=np.int64)]
 
 
+def software_version() -> str:
+    """The installed aruco-racer package's version, or "unknown" (run from a source tree without install).
+
+    A policy file records it (metadata ``software_version``), and so does every field log's header.
+    """
+    try:
+        return importlib_metadata.version("aruco-racer")
+    except importlib_metadata.PackageNotFoundError:
+        return "unknown"
+
+
 # --- the policy file's contract (ONNX metadata_props) ----------------------------------------------
 # A policy file states, as string key/value pairs, the contract it was trained under. The runtime
 # (onboard/control/policy.py) refuses a file whose observation contract differs from the one above, and takes
@@ -84,10 +96,8 @@ CONTRACT_KEYS = (
     "control_rate_hz",  # policy steps per second during training
     "unit_length_m",  # metres per track unit
 )
-TRAINING_KEYS = ("training_preset", "training_noise", "training_seed", "software_version")
 INPUT_NAME = "obs"  # float32 [batch, OBS_SIZE]
 OUTPUT_NAMES = {"td3": "action", "dqn": "q_values"}  # [batch, 1] in [-1, 1] / [batch, len(table)]
-ALGORITHMS = ("td3", "dqn", "pursuit")
 
 
 @dataclass(frozen=True)

@@ -459,7 +459,7 @@ class Daemon:
             policy["sha256"] = hashlib.sha256(Path(policy_path).read_bytes()).hexdigest()
         return {
             "started_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-            "software": {"name": "aruco-racer", "version": _software_version()},
+            "software": {"name": "aruco-racer", "version": C.software_version()},
             "host": socket.gethostname(),
             "pid": os.getpid(),
             "run_index": self.result.runs + 1,
@@ -493,11 +493,3 @@ class Daemon:
             self._last_status_t = now
             self.notifier.status(self._status_text())
 
-
-def _software_version() -> str:
-    from importlib.metadata import PackageNotFoundError, version
-
-    try:
-        return version("aruco-racer")
-    except PackageNotFoundError:
-        return "unknown"
