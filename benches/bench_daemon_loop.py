@@ -29,7 +29,8 @@ from kobuki.driver import KobukiDriver
 from kobuki.emulator import KobukiEmulator
 from offline.world.render import TrackRenderer
 from offline.world.track import build_track
-from onboard.camera import D435_640X480, Frame, FrameSource
+from onboard.camera.frames import Frame, FrameSource
+from onboard.camera.intrinsics import D435_640X480
 from onboard.clocks import MonotonicClock, VirtualClock
 from onboard.config import load_config
 from onboard.control.policy import load_policy

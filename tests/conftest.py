@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from offline.world.render import MarkerRenderer, Markers
-from onboard.camera import D435_640X480
+from onboard.camera.intrinsics import D435_640X480
 
 
 @pytest.fixture

@@ -20,7 +20,7 @@ from offline.cli.track import accept_track_specs
 from offline.world.render import DEFAULT_CAMERA_HEIGHT_UNITS, TrackRenderer
 from offline.world.track import build_track
 from onboard import contract as C
-from onboard.camera import D435_640X480, load_calibration
+from onboard.camera.intrinsics import D435_640X480, load_calibration
 from onboard.errors import RacerError
 
 

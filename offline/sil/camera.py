@@ -7,7 +7,8 @@ import math
 import numpy as np
 
 from offline.sil.world import CAMERA_FPS, World
-from onboard.camera import D435_640X480, Frame, FrameSource, Intrinsics
+from onboard.camera.frames import Frame, FrameSource
+from onboard.camera.intrinsics import D435_640X480, Intrinsics
 
 
 class SimCamera(FrameSource):

@@ -31,7 +31,7 @@ import cv2
 import numpy as np
 
 from onboard import contract as C
-from onboard.camera import D435_640X480, Intrinsics
+from onboard.camera.intrinsics import D435_640X480, Intrinsics
 from onboard.perception.detect import aruco_dictionary
 
 DEFAULT_CAMERA_HEIGHT_UNITS = 0.3  # optical centre above the ground (0.255 m at 0.85 m per unit)

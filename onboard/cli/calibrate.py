@@ -20,7 +20,9 @@ import time
 import cv2
 import numpy as np
 
-from onboard.camera import Intrinsics, ReplaySource, open_camera, save_calibration
+from onboard.camera.intrinsics import Intrinsics, save_calibration
+from onboard.camera.replay import ReplaySource
+from onboard.camera.uri import open_camera
 from onboard.errors import ConfigError, RacerError
 from onboard.perception.detect import aruco_dictionary
 

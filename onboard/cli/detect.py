@@ -13,7 +13,10 @@ import json
 import time
 
 from onboard import contract as C
-from onboard.camera import FrameSource, ReplaySource, load_calibration, open_camera
+from onboard.camera.frames import FrameSource
+from onboard.camera.intrinsics import load_calibration
+from onboard.camera.replay import ReplaySource
+from onboard.camera.uri import open_camera
 from onboard.errors import ConfigError, RacerError
 from onboard.perception.detect import DEFAULT_MARKER_SIZE_M, DEFAULT_MAX_REPROJ_PX, MarkerDetector
 from onboard.perception.state import build_state, detections_to_arrays

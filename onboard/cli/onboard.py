@@ -58,7 +58,8 @@ def run(args: argparse.Namespace) -> int:
     )
 
     from kobuki.driver import KobukiDriver
-    from onboard.camera import load_calibration, open_camera
+    from onboard.camera.intrinsics import load_calibration
+    from onboard.camera.uri import open_camera
     from onboard.control.policy import load_policy
     from onboard.daemon.loop import Daemon, DeploymentSpeeds
     from onboard.daemon.notify import Notifier

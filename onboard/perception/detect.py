@@ -21,7 +21,7 @@ import cv2
 import numpy as np
 
 from onboard import contract as C
-from onboard.camera import Intrinsics
+from onboard.camera.intrinsics import Intrinsics
 from onboard.errors import ConfigError
 
 DEFAULT_MARKER_SIZE_M = C.MARKER_SIZE_UNITS * C.UNIT_LENGTH_M  # black square edge, 0.151 m

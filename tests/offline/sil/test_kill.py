@@ -19,7 +19,7 @@ import cv2
 from kobuki.emulator import KobukiEmulator
 from offline.world.render import TrackRenderer
 from offline.world.track import build_track
-from onboard.camera import D435_640X480, save_calibration
+from onboard.camera.intrinsics import D435_640X480, save_calibration
 from onboard.daemon.fieldlog import find_logs, read_log
 
 RACER = [sys.executable, "-m", "onboard.cli"]

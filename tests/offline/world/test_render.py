@@ -9,7 +9,7 @@ import pytest
 
 from offline.world.render import MarkerRenderer, Markers, TrackRenderer
 from offline.world.track import build_track
-from onboard.camera import D435_640X480, Intrinsics
+from onboard.camera.intrinsics import D435_640X480, Intrinsics
 from onboard.perception.detect import MarkerDetector
 
 

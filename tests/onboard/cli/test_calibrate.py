@@ -8,7 +8,7 @@ import cv2
 import numpy as np
 import pytest
 
-from onboard.camera import load_calibration
+from onboard.camera.intrinsics import load_calibration
 from onboard.cli import main as racer
 
 TRUE_K = np.array([[612.4, 0.0, 314.3], [0.0, 610.7, 237.8], [0.0, 0.0, 1.0]])

@@ -13,7 +13,7 @@ import pytest
 from offline.world.render import TrackRenderer
 from offline.world.track import build_track
 from onboard import contract as C
-from onboard.camera import D435_640X480, save_calibration
+from onboard.camera.intrinsics import D435_640X480, save_calibration
 from onboard.perception.state import build_state, detections_to_arrays
 
 

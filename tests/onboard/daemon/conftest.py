@@ -16,7 +16,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))  # for `import daemon_r
 
 from daemon_rig import SCENE_POSES  # noqa: E402
 
-from onboard.camera import D435_640X480  # noqa: E402
+from onboard.camera.intrinsics import D435_640X480  # noqa: E402
 
 
 @pytest.fixture(scope="session")

@@ -8,7 +8,8 @@ from collections.abc import Callable
 
 import numpy as np
 
-from onboard.camera import D435_640X480, Frame, FrameSource
+from onboard.camera.frames import Frame, FrameSource
+from onboard.camera.intrinsics import D435_640X480
 from onboard.clocks import VirtualClock
 from onboard.config import load_config
 from onboard.control.policy import load_policy

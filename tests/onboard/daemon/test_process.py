@@ -16,7 +16,7 @@ import cv2
 import pytest
 from daemon_rig import wait_for
 
-from onboard.camera import D435_640X480, Intrinsics, save_calibration
+from onboard.camera.intrinsics import D435_640X480, Intrinsics, save_calibration
 from onboard.daemon.fieldlog import find_logs, read_log
 
 REPLAY_FRAMES = 300  # 10 s at 30 fps: longer than any test needs

@@ -6,7 +6,7 @@ from __future__ import annotations
 import pytest
 from daemon_rig import Rig
 
-from onboard.camera import D435_640X480
+from onboard.camera.intrinsics import D435_640X480
 from onboard.cli.onboard import build_detector
 from onboard.config import load_config
 from onboard.daemon.loop import highest_pair_in_view

@@ -11,7 +11,7 @@ import pytest
 from offline.world.render import MarkerRenderer, Markers, TrackRenderer
 from offline.world.track import build_track
 from onboard import contract as C
-from onboard.camera import D435_640X480, Intrinsics
+from onboard.camera.intrinsics import D435_640X480, Intrinsics
 from onboard.errors import ConfigError, RacerError
 from onboard.perception.detect import Detection, FrameSizeError, MarkerDetector, marker_object_points
 from onboard.perception.state import build_state, detections_to_arrays
