@@ -19,7 +19,8 @@ import numpy as np
 
 from offline.world.render import TrackRenderer
 from offline.world.track import build_track
-from onboard.perception.detect import MarkerDetector, refine_corners_on_edges
+from onboard.perception.corners import refine_corners_on_edges
+from onboard.perception.detect import MarkerDetector
 
 TRACKS = ("oval-acw", "0,-90", "90,0", "-45,60")
 

@@ -17,7 +17,6 @@ import time
 
 import numpy as np
 
-from offline.cli.demo import shipped_policy
 from offline.sil import session as sil
 from onboard.daemon.fieldlog import read_log
 
@@ -28,7 +27,7 @@ def main() -> None:
     parser.add_argument("--track", default="oval-acw")
     parser.add_argument("--start", default="C")
     args = parser.parse_args()
-    policy = args.policy or str(shipped_policy() or "pursuit")
+    policy = args.policy or str(sil.shipped_policy() or "pursuit")
 
     with tempfile.TemporaryDirectory() as logs:
         cpu0 = time.process_time()
@@ -36,7 +35,7 @@ def main() -> None:
         cpu_s = time.process_time() - cpu0
         log = read_log(result.log_path)
 
-    timing = {k: np.mean([c["timing_ms"][k] for c in log.cycles]) for k in log.cycles[0]["timing_ms"]}
+    timing = {k: np.mean([vars(c.timing_ms)[k] for c in log.cycles]) for k in vars(log.cycles[0].timing_ms)}
     per_cycle_ms = 1e3 * result.wall_s / result.cycles
     print(f"machine: {platform.machine()}, Python {platform.python_version()}")
     print(f"policy {policy} on {args.track} from {args.start}: {sil.describe(result)}")

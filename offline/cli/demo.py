@@ -15,19 +15,10 @@ import argparse
 import json
 from pathlib import Path
 
-from offline.cli.track import accept_track_specs
+from offline.cli.arguments import accept_track_specs, check_track_specs
 from onboard.errors import ConfigError
 
 DEFAULT_TRACK = "oval-acw"  # the paper's oval (six segments, 90 marker pairs), anticlockwise
-SHIPPED_POLICY = Path("models") / "td3.onnx"
-
-
-def shipped_policy() -> Path | None:
-    """models/td3.onnx of the checkout this package runs from, or of the working directory."""
-    for root in (Path(__file__).resolve().parents[2], Path.cwd()):
-        if (root / SHIPPED_POLICY).is_file():
-            return root / SHIPPED_POLICY
-    return None
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -45,16 +36,13 @@ def run(args: argparse.Namespace) -> int:
     from offline.sil import session as sil
     from offline.tools import report
     from offline.tools.plots import plot_paths
-    from offline.world.track import TrackSpecError, parse_spec
     from onboard.daemon.fieldlog import read_log
 
-    policy = args.policy or shipped_policy()
+    policy = args.policy or sil.shipped_policy()
     if policy is None:
-        raise ConfigError(f"no shipped policy {SHIPPED_POLICY} found: give one with --policy (or 'pursuit')")
-    try:
-        parse_spec(args.track)
-    except TrackSpecError as exc:
-        raise ConfigError(str(exc)) from None
+        raise ConfigError(f"no shipped policy {sil.SHIPPED_POLICY} found: give one with --policy "
+                          "(or 'pursuit')")
+    check_track_specs([args.track])
     out = Path(args.out)
     print(f"racer demo: {policy} drives {args.track} from {args.start} in software in the loop")
     print("  (onboard daemon + ArUco detector on rendered frames + Kobuki driver on a pty to the emulator)")

@@ -6,7 +6,7 @@ import argparse
 import json
 from pathlib import Path
 
-from offline.cli.track import accept_track_specs
+from offline.cli.arguments import accept_track_specs
 from offline.learning.evaluate import NOISE_SETTINGS, Condition, evaluate, markdown, suite_names
 from onboard.errors import ConfigError
 

@@ -1,13 +1,16 @@
-"""`racer markers`: printable marker sheets (PNG and PDF) at true size."""
+"""`racer markers`: printable marker sheets (PNG and PDF) at true size.
+
+    racer markers --ids 0-180 --size-mm 151 --out sheets/
+
+Print at 100 % ("actual size") and check the scale bar with a ruler.
+"""
 
 from __future__ import annotations
 
 import argparse
 from pathlib import Path
 
-from matplotlib.backends.backend_pdf import PdfPages
-
-from offline.tools.markers import DEFAULT_SIZE_MM, PAPER_MM, layout, parse_ids, sheet
+from offline.tools.markers import DEFAULT_SIZE_MM, PAPER_MM, layout, parse_ids
 from onboard.errors import ConfigError, RacerError
 from onboard.perception.detect import aruco_dictionary
 
@@ -37,12 +40,11 @@ def run(args: argparse.Namespace) -> int:
     except OSError as exc:
         raise RacerError(f"cannot create {out}: {exc.strerror}") from None
     pages = [args.ids[i : i + per_page] for i in range(0, len(args.ids), per_page)]
-    with PdfPages(out / "markers.pdf") as pdf:
-        for number, ids in enumerate(pages, start=1):
-            title = f"{args.dictionary} ids {ids[0]}-{ids[-1]}, page {number}/{len(pages)}"
-            figure = sheet(ids, dictionary, args.size_mm, paper, title)
-            figure.savefig(out / f"sheet-{number:03d}.png", dpi=args.dpi)
-            pdf.savefig(figure)
+    titles = [f"{args.dictionary} ids {ids[0]}-{ids[-1]}, page {number}/{len(pages)}"
+              for number, ids in enumerate(pages, start=1)]
+    from offline.tools.plots import write_marker_sheets
+
+    write_marker_sheets(out, pages, titles, dictionary, args.size_mm, paper, dpi=args.dpi)
     layout_text = f"{per_page} markers of {args.size_mm:.1f} mm per {args.paper} page"
     print(f"wrote {len(pages)} sheets ({layout_text}) and markers.pdf to {out}")
     return 0

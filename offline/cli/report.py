@@ -11,11 +11,11 @@ from offline.tools.report import (
     detail_rows,
     group,
     markdown_table,
-    plot_run,
     stop_reasons,
     summarise,
     table_rows,
     text_table,
+    write_run_plot,
 )
 from onboard.daemon.fieldlog import find_logs, read_log
 from onboard.errors import RacerError
@@ -66,5 +66,5 @@ def run(args: argparse.Namespace) -> int:
         Path(args.markdown).write_text("\n".join(lines) + "\n")
     if args.plots:
         for log, summary in zip(logs, runs, strict=True):
-            plot_run(log, summary, Path(args.plots))
+            write_run_plot(log, summary, Path(args.plots))
     return 0

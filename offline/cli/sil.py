@@ -15,7 +15,7 @@ import json
 import re
 from pathlib import Path
 
-from offline.cli.track import accept_track_specs
+from offline.cli.arguments import accept_track_specs, check_track_specs
 from onboard.errors import ConfigError
 
 
@@ -45,7 +45,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "batch, same camera and track noise) and print both side by side")
 
 
-def parse_starts(values: list[str]) -> list[str]:
+def _parse_starts(values: list[str]) -> list[str]:
+    """--start values ("L", "LCR", "L,R") -> the start letters, each once, in the order given."""
     starts: list[str] = []
     for value in values:
         letters = re.sub(r"[\s,]", "", value.upper())
@@ -56,42 +57,18 @@ def parse_starts(values: list[str]) -> list[str]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from offline.sil import session as sil
     from offline.tools import report
-    from offline.tools.plots import plot_paths
+    from onboard.control.policy import load_policy
     from onboard.daemon.fieldlog import read_log
 
     if args.runs < 1:
         raise ConfigError("--runs must be at least 1")
-    starts = parse_starts(args.start)
+    starts = _parse_starts(args.start)
     # Every mistake fails before anything runs: the policy file, each track spec.
-    from offline.world.track import TrackSpecError, parse_spec
-    from onboard.control.policy import load_policy
-
     load_policy(args.policy)
-    for spec in args.track:
-        try:
-            parse_spec(spec)
-        except TrackSpecError as exc:
-            raise ConfigError(str(exc)) from None
+    check_track_specs(args.track)
     out = Path(args.out)
-    results = []
-    for spec in args.track:
-        track_results = []
-        for start in starts:
-            for index in range(args.runs):
-                result = sil.run_once(
-                    args.policy, spec, start, log_dir=out, noise=args.noise,
-                    seed=args.seed + index if args.noise else None, realtime=args.realtime,
-                    camera=args.camera, max_cycles=args.max_cycles, speed_scale=args.speed_scale,
-                    progress=not args.quiet,
-                )
-                track_results.append(result)
-                print(sil.describe(result), flush=True)
-        title = f"{Path(args.policy).stem} on {spec} (software in the loop)"
-        plot = plot_paths(track_results[0].track, track_results, out / f"path-{_safe(spec)}.png", title=title)
-        print(f"path plot: {plot}")
-        results.extend(track_results)
+    results = [result for spec in args.track for result in _race_track(args, spec, starts, out)]
     summary = out / "sil-summary.json"
     summary.write_text(json.dumps([r.summary() for r in results], indent=2) + "\n")
     print(f"field logs and {summary.name} in {out}/")
@@ -103,57 +80,38 @@ def run(args: argparse.Namespace) -> int:
         print()
         print(report.text_table(*report.detail_rows(groups)))
     if args.compare_sim:
-        rows = compare_with_simulator(args, starts, results)
+        from offline.sil.compare import compare_with_simulator, comparison_table
+
+        rows = compare_with_simulator(args.policy, results, noise=args.noise, camera=args.camera,
+                                      seed=args.seed, max_cycles=args.max_cycles)
         (out / "sim-comparison.json").write_text(json.dumps(rows, indent=2) + "\n")
         print()
         print(report.text_table(*comparison_table(rows)))
     return 0
 
 
-def compare_with_simulator(args: argparse.Namespace, starts: list[str], results: list) -> list[dict]:
-    """The same episodes in the simulator (offline/learning/evaluate.py's batch): one row per track (and the
-    total) with SIL's and the simulator's Finish % and AVG Distance %. SIL's distance is given twice:
-    from the field log (racer report: the highest marker pair the daemon steered by) and from the
-    true pose (pair midpoints passed, the simulator's own measure)."""
-    from offline.learning.evaluate import Condition, Episode, run_batch, summarise
-    from offline.tools import report
-    from onboard.control.policy import load_policy
-    from onboard.daemon.fieldlog import read_log
+def _race_track(args: argparse.Namespace, spec: str, starts: list[str], out: Path) -> list:
+    """Every start and run on one track spec, each printed as it ends, and the track's path plot."""
+    from offline.sil.session import describe, run_once
+    from offline.tools.plots import plot_paths
 
-    episodes = [Episode(spec, start, {"track": spec}) for spec in args.track for start in starts
-                for _ in range(args.runs)]
-    sim = run_batch(load_policy(args.policy), episodes, noise=args.noise, condition=Condition(args.camera),
-                    seed=args.seed, max_steps=args.max_cycles or 2000)
-    rows = []
-    for track in [*args.track, "all"]:
-        theirs = summarise([r for r in sim if track == "all" or r["track"] == track])
-        ours = [r for r in results if track == "all" or r.spec == track]
-        logged = [report.summarise(read_log(r.log_path)) for r in ours if r.log_path]
-        logged_progress = [r.progress for r in logged if r.progress is not None]
-        rows.append({
-            "track": track, "runs": theirs["episodes"],
-            "sil_finish_pct": round(100.0 * sum(r.finished for r in ours) / len(ours), 2),
-            "sim_finish_pct": round(theirs["finish_pct"], 2),
-            "sil_avg_distance_pct_log": round(100.0 * sum(logged_progress) / len(logged_progress), 2)
-            if logged_progress else None,
-            "sil_avg_distance_pct_true": round(100.0 * sum(r.progress for r in ours) / len(ours), 2),
-            "sim_avg_distance_pct": round(theirs["avg_distance_pct"], 2),
-        })
-    return rows
+    results = []
+    for start in starts:
+        for index in range(args.runs):
+            result = run_once(
+                args.policy, spec, start, log_dir=out, noise=args.noise,
+                seed=args.seed + index if args.noise else None, realtime=args.realtime,
+                camera=args.camera, max_cycles=args.max_cycles, speed_scale=args.speed_scale,
+                progress=not args.quiet,
+            )
+            results.append(result)
+            print(describe(result), flush=True)
+    title = f"{Path(args.policy).stem} on {spec} (software in the loop)"
+    plot = plot_paths(results[0].track, results, out / f"path-{_file_name(spec)}.png", title=title)
+    print(f"path plot: {plot}")
+    return results
 
 
-def comparison_table(rows: list[dict]) -> tuple[list[str], list[list[str]]]:
-    header = ["Track", "Runs", "SIL Finish %", "Sim Finish %", "Gap (points)", "SIL AVG Distance % (log)",
-              "SIL AVG Distance % (true pose)", "Sim AVG Distance %"]
-
-    def pct(value):
-        return "-" if value is None else f"{value:.2f}"
-
-    body = [[r["track"], str(r["runs"]), pct(r["sil_finish_pct"]), pct(r["sim_finish_pct"]),
-             f"{r['sil_finish_pct'] - r['sim_finish_pct']:+.2f}", pct(r["sil_avg_distance_pct_log"]),
-             pct(r["sil_avg_distance_pct_true"]), pct(r["sim_avg_distance_pct"])] for r in rows]
-    return header, body
-
-
-def _safe(spec: str) -> str:
+def _file_name(spec: str) -> str:
+    """A track spec as part of a file name."""
     return re.sub(r"[^A-Za-z0-9_.-]+", "_", spec)

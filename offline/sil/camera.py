@@ -10,6 +10,15 @@ from offline.sil.world import CAMERA_FPS, World
 from onboard.camera.frames import Frame, FrameSource
 from onboard.camera.intrinsics import D435_640X480, Intrinsics
 
+# The sim camera's intrinsics by camera preset name: the robot's D435 colour stream, or the stock 60 degree
+# Gazebo camera the paper trained with (the simulator's "paper" preset), to compare SIL with
+# `racer evaluate --camera`.
+_PAPER_FOCAL_PX = 320 / math.tan(math.radians(30))  # 60 degrees over 640 px
+CAMERA_INTRINSICS = {
+    "d435": D435_640X480,
+    "paper": Intrinsics.pinhole(640, 480, fx=_PAPER_FOCAL_PX, fy=_PAPER_FOCAL_PX, cx=320, cy=240),
+}
+
 
 class SimCamera(FrameSource):
     """The ``sim`` camera: the frame of the newest 30 fps tick at or before the virtual now.
@@ -35,7 +44,6 @@ class SimCamera(FrameSource):
         self.covered = False
         self.frozen = False
         self._frame: Frame | None = None
-        self.rendered = 0  # frames rendered so far (the daemon reads one per cycle)
 
     def latest(self) -> Frame | None:
         tick = self.world.camera_tick
@@ -46,11 +54,11 @@ class SimCamera(FrameSource):
         else:
             self._use_window(self.world.window())
             grey = self._renderer.render_grey(self.world.tick_pose, **self.effects)
-        self.rendered += 1
         self._frame = Frame(np.broadcast_to(grey[:, :, None], (*grey.shape, 3)), tick / CAMERA_FPS, tick)
         return self._frame
 
     def _use_window(self, window: slice) -> None:
+        """Render only the markers of the world window (slice of the track's marker rows)."""
         if window != self._window:
             from offline.world.render import Markers
 
@@ -61,12 +69,5 @@ class SimCamera(FrameSource):
 
     @property
     def lost(self) -> bool:
+        """Never: the sim camera always has a frame (the drills fake faults with covered and frozen)."""
         return False
-# --- one run ----------------------------------------------------------------------------------------
-# The sim camera's intrinsics: the robot's D435 colour stream, or the simulator's "paper" camera (the
-# stock 60 degree Gazebo camera the paper trained with), to compare SIL with `racer evaluate --camera`.
-_PAPER_FOCAL_PX = 320 / math.tan(math.radians(30))  # 60 degrees over 640 px
-CAMERAS = {
-    "d435": D435_640X480,
-    "paper": Intrinsics.pinhole(640, 480, fx=_PAPER_FOCAL_PX, fy=_PAPER_FOCAL_PX, cx=320, cy=240),
-}

@@ -1,16 +1,16 @@
 """Software in the loop: the unchanged onboard daemon races the simulated track.
 
 The robot's own classes run as on the robot: the Daemon with its safety machine and field log, the
-MarkerDetector, the policy runtime and the KobukiDriver on a real serial device. What they talk to is
-the world of this module:
+MarkerDetector, the policy runtime and the KobukiDriver on a real serial device. What they talk to:
 
 - the Kobuki emulator (kobuki/emulator.py) in stepped mode on a pseudo-terminal, whose integrated wheel
-  motion is the robot's TRUE pose (metres; track units = metres / UNIT_LENGTH_M);
-- :class:`SimCamera`, a FrameSource whose ``latest()`` is the frame of the newest 30 fps tick at or
-  before the virtual now, rendered lazily by offline/world/render.py from the true pose at that tick;
-- :class:`VirtualClock`, the daemon's clock: ``sleep_until(t)`` advances the world to ``t`` instead of
-  waiting (or, with ``realtime``, also waits for the wall clock), so a lap runs many times faster than
-  real time and, cycle for cycle, the same every time;
+  motion is the robot's TRUE pose (metres; track units = metres / UNIT_LENGTH_M), kept by the
+  :class:`~offline.sil.world.World` (offline/sil/world.py);
+- :class:`~offline.sil.camera.SimCamera`, a FrameSource whose ``latest()`` is the frame of the newest
+  30 fps tick at or before the virtual now, rendered lazily from the true pose at that tick;
+- :class:`~onboard.clocks.VirtualClock`, the daemon's clock: ``sleep_until(t)`` advances the world to
+  ``t`` instead of waiting (or, with ``realtime``, also waits for the wall clock), so a lap runs many
+  times faster than real time and, cycle for cycle, the same every time;
 - the simulator's world window and crash rule: the robot meets only the stretch of track the
   simulator would show it, and when the true distance from the robot to one of those markers is <=
   CRASH_DISTANCE_UNITS, the world presses the emulator's bumper, the daemon stops on its own bumper
@@ -47,7 +47,7 @@ from pathlib import Path
 
 import numpy as np
 
-from offline.sil.camera import CAMERAS, SimCamera
+from offline.sil.camera import CAMERA_INTRINSICS, SimCamera
 from offline.sil.world import SAME_INSTANT_S, Crash, World
 from onboard import contract as C
 from onboard.clocks import VirtualClock
@@ -56,6 +56,15 @@ from onboard.errors import ConfigError
 
 OPEN_PUMP_STEP_S = 0.02  # virtual seconds per emulator step while the driver opens the port
 OPEN_PUMP_WAIT_S = 0.001  # wall seconds between those steps
+SHIPPED_POLICY = Path("models") / "td3.onnx"  # the policy `racer demo` drives by default
+
+
+def shipped_policy() -> Path | None:
+    """models/td3.onnx of the checkout this package runs from, or of the working directory."""
+    for root in (Path(__file__).resolve().parents[2], Path.cwd()):
+        if (root / SHIPPED_POLICY).is_file():
+            return root / SHIPPED_POLICY
+    return None
 
 
 @dataclass
@@ -123,14 +132,14 @@ class SilSession:
     ):
         from offline.world.track import build_track
 
-        if camera not in CAMERAS:
-            raise ConfigError(f"unknown sim camera {camera!r}: use one of {', '.join(CAMERAS)}")
+        if camera not in CAMERA_INTRINSICS:
+            raise ConfigError(f"unknown sim camera {camera!r}: use one of {', '.join(CAMERA_INTRINSICS)}")
         self.policy_source = str(policy)
         self.spec, self.start = spec, start.upper()
         self.label = label or spec
         self.log_dir = Path(log_dir)
         self.realtime = realtime
-        self.intrinsics = CAMERAS[camera]
+        self.intrinsics = CAMERA_INTRINSICS[camera]
         self.max_cycles = max_cycles or C.MAX_EPISODE_STEPS
         self.effects = effects or {}
         self.track = build_track(spec, noise=noise, seed=seed)
@@ -149,9 +158,9 @@ class SilSession:
     def __enter__(self) -> SilSession:
         from kobuki.driver import KobukiDriver
         from kobuki.emulator import KobukiEmulator
-        from onboard.cli.onboard import build_detector
         from onboard.control.policy import load_policy
         from onboard.daemon.loop import Daemon
+        from onboard.perception.detect import build_detector
 
         policy = load_policy(self.policy_source)
         unit = policy.contract.unit_length_m

@@ -1,13 +1,11 @@
-"""`racer markers`: printable ArUco marker sheets at true size, as PNG pages and one multi-page PDF.
+"""Printable ArUco marker sheets at true size: which ids, which side of the track, where each marker
+sits on the paper and which of its cells are black (offline/tools/plots.py draws the pages).
 
-    racer markers --ids 0-180 --size-mm 151 --out sheets/
-
-Each marker is drawn as vector squares (crisp at any printer resolution) on its white pad (the pad is
-0.2 / 0.1778 of the marker, as on the original track, with a thin grey cut line), labelled with its id
-and its side of the track (odd: left, even: right, 0: finish). Every page carries a 100 mm scale bar:
-print at 100 % ("actual size") and check it with a ruler. Markers are laid out in a grid that fills
-the paper (A4 or US letter); the default marker size is the track's (0.1778 units of 0.85 m = 151 mm),
-one per A4 page.
+Each marker stands on its white pad (the pad is 0.2 / 0.1778 of the marker, as on the original
+track), labelled with its id and its side of the track (odd: left, even: right, 0: finish). Every page
+carries a 100 mm scale bar to check the print with a ruler. The pads are laid out in a grid that fills
+the paper (A4 or US letter), in millimetres from the page's top-left corner, y down; the default
+marker size is the track's (0.1778 units of 0.85 m), one per A4 page.
 """
 
 from __future__ import annotations
@@ -16,15 +14,13 @@ import argparse
 
 import cv2
 import numpy as np
-from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.figure import Figure
-from matplotlib.patches import Rectangle
 
 from onboard import contract as C
 from onboard.errors import ConfigError
 
 PAPER_MM = {"a4": (210.0, 297.0), "letter": (215.9, 279.4)}
 MARGIN_MM = 10.0
+PAD_GAP_MM = 6.0  # between two pads of a row
 LABEL_MM = 12.0  # room under each pad for its label
 SCALE_BAR_MM = 100.0
 SCALE_BAND_MM = 18.0  # room at the bottom of the page for the scale bar
@@ -59,36 +55,22 @@ def marker_bits(dictionary, marker_id: int) -> np.ndarray:
     return cv2.aruco.generateImageMarker(dictionary, marker_id, cells, borderBits=1) < 128
 
 
-def draw_marker(ax, bits: np.ndarray, x_mm: float, y_mm: float, size_mm: float) -> None:
-    """Black cells as rectangles, one per horizontal run, top-left of the marker at (x_mm, y_mm)."""
-    cell = size_mm / bits.shape[0]
+def black_runs(bits: np.ndarray) -> list[tuple[int, int, int]]:
+    """(row, first column, length) of every horizontal run of black cells: one rectangle each."""
+    runs = []
     for row, line in enumerate(bits):
-        col = 0
-        while col < len(line):
-            if not line[col]:
-                col += 1
-                continue
-            start = col
-            while col < len(line) and line[col]:
-                col += 1
-            ax.add_patch(
-                Rectangle(
-                    (x_mm + start * cell, y_mm + row * cell),
-                    (col - start) * cell,
-                    cell,
-                    facecolor="black",
-                    edgecolor="none",
-                    antialiased=False,
-                )
-            )
+        edges = np.flatnonzero(np.diff(np.concatenate(([0], line.astype(np.int8), [0]))))
+        starts, ends = edges[::2], edges[1::2]
+        runs += [(row, int(a), int(b - a)) for a, b in zip(starts, ends, strict=True)]
+    return runs
 
 
 def layout(paper_mm: tuple[float, float], size_mm: float) -> tuple[int, int, float, float]:
     """Grid columns and rows per page and the cell pitch (x, y) in mm for markers of ``size_mm``."""
     width, height = paper_mm
     pad = size_mm * PAD_RATIO
-    pitch_x, pitch_y = pad + 6.0, pad + LABEL_MM
-    columns = int((width - 2 * MARGIN_MM + 6.0) // pitch_x)
+    pitch_x, pitch_y = pad + PAD_GAP_MM, pad + LABEL_MM
+    columns = int((width - 2 * MARGIN_MM + PAD_GAP_MM) // pitch_x)
     rows = int((height - 2 * MARGIN_MM - SCALE_BAND_MM) // pitch_y)
     if columns < 1 or rows < 1:
         raise ConfigError(
@@ -98,49 +80,14 @@ def layout(paper_mm: tuple[float, float], size_mm: float) -> tuple[int, int, flo
     return columns, rows, pitch_x, pitch_y
 
 
-def sheet(ids: list[int], dictionary, size_mm: float, paper_mm: tuple[float, float], title: str) -> Figure:
-    """One page as a matplotlib Figure exactly paper-sized, drawn in millimetres (y down)."""
+def pad_corners(count: int, paper_mm: tuple[float, float], size_mm: float) -> list[tuple[float, float]]:
+    """Top-left corners (mm) of a page's first ``count`` pads, row by row, the grid centred across."""
+    columns, _, pitch_x, pitch_y = layout(paper_mm, size_mm)
+    left = (paper_mm[0] - (columns * pitch_x - PAD_GAP_MM)) / 2.0
+    return [(left + (k % columns) * pitch_x, MARGIN_MM + (k // columns) * pitch_y) for k in range(count)]
+
+
+def scale_bar(paper_mm: tuple[float, float]) -> tuple[float, float, float]:
+    """(x, y, length) in mm of the page's scale bar: 100 mm (less on narrow paper) above the margin."""
     width, height = paper_mm
-    columns, rows, pitch_x, pitch_y = layout(paper_mm, size_mm)
-    figure = Figure(figsize=(width / 25.4, height / 25.4))
-    FigureCanvasAgg(figure)
-    ax = figure.add_axes((0, 0, 1, 1))
-    ax.set_xlim(0, width)
-    ax.set_ylim(height, 0)
-    ax.set_axis_off()
-    pad = size_mm * PAD_RATIO
-    used_width = columns * pitch_x - 6.0
-    left = (width - used_width) / 2.0
-    for k, marker_id in enumerate(ids):
-        row, column = divmod(k, columns)
-        px, py = left + column * pitch_x, MARGIN_MM + row * pitch_y
-        ax.add_patch(Rectangle((px, py), pad, pad, facecolor="white", edgecolor="0.75", linewidth=0.3))
-        margin = (pad - size_mm) / 2.0
-        draw_marker(ax, marker_bits(dictionary, marker_id), px + margin, py + margin, size_mm)
-        ax.text(
-            px + pad / 2,
-            py + pad + 2.0,
-            f"id {marker_id}  {side_of(marker_id)}",
-            ha="center",
-            va="top",
-            fontsize=9 if pad > 40 else 6,
-        )
-        ax.text(
-            px + pad / 2, py + pad + 6.5, f"{size_mm:.1f} mm", ha="center", va="top", fontsize=5, color="0.4"
-        )
-    # Scale bar: 100 mm with 10 mm ticks (shorter when the paper is narrow).
-    bar = min(SCALE_BAR_MM, width - 2 * MARGIN_MM)
-    y = height - MARGIN_MM - 6.0
-    x0 = MARGIN_MM
-    ax.add_patch(Rectangle((x0, y), bar, 1.0, facecolor="black", edgecolor="none"))
-    for tick in np.arange(0.0, bar + 1e-9, 10.0):
-        ax.add_patch(Rectangle((x0 + tick - 0.15, y - 2.0), 0.3, 2.0, facecolor="black", edgecolor="none"))
-    ax.text(
-        x0,
-        y + 2.5,
-        f"{bar:.0f} mm: print at 100 % (actual size) and check with a ruler",
-        va="top",
-        fontsize=7,
-    )
-    ax.text(width - MARGIN_MM, y + 2.5, title, ha="right", va="top", fontsize=7, color="0.4")
-    return figure
+    return MARGIN_MM, height - MARGIN_MM - 6.0, min(SCALE_BAR_MM, width - 2 * MARGIN_MM)

@@ -177,12 +177,9 @@ def stop_reasons(runs: list[RunSummary]) -> dict[str, dict[str, int]]:
     return {policy: dict(c.most_common()) for policy, c in counts.items()}
 
 
-def plot_run(log: FieldLog, run: RunSummary, out_dir: Path) -> Path:
-    """The odometry path (m) and w over time (rad/s) of one run, as a PNG."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+def write_run_plot(log: FieldLog, run: RunSummary, out_dir: Path) -> Path:
+    """DIR/<log name>.png: the run's odometry path (m) and its w over time (rad/s), drawn by plots.py."""
+    from offline.tools.plots import plot_run
 
     cycles = log.cycles
     odom = [c["odom"] for c in cycles if c.get("odom")]

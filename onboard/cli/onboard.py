@@ -64,6 +64,7 @@ def run(args: argparse.Namespace) -> int:
     from onboard.daemon.loop import Daemon, DeploymentSpeeds
     from onboard.daemon.notify import Notifier
     from onboard.errors import ConfigError
+    from onboard.perception.detect import build_detector
 
     policy = load_policy(config.policy.path)
     speeds = DeploymentSpeeds.from_contract(policy.contract, config.drive)
@@ -105,28 +106,3 @@ def run(args: argparse.Namespace) -> int:
     )
     return 0
 
-
-def build_detector(config, intrinsics, unit_length_m: float):
-    """The daemon's MarkerDetector for this configuration and track unit (m).
-
-    The marker size is camera.marker_size_m, else the contract's size at this track unit. With the
-    track's pair count known (run.pairs) ids beyond the track's last, 2 * pairs, are dropped: they can
-    only be misreads (distant markers' bits), and one would otherwise enter the state.
-    """
-    from onboard.perception.detect import MarkerDetector
-
-    pairs = config.run.pairs
-    return MarkerDetector(
-        intrinsics,
-        dictionary=config.camera.dictionary,
-        marker_size_m=config.camera.marker_size_m or policy_marker_size_m(unit_length_m),
-        unit_length_m=unit_length_m,
-        max_id=2 * pairs if pairs else None,
-    )
-
-
-def policy_marker_size_m(unit_length_m: float) -> float:
-    """The printed marker's black square at this track scale (marker sheets print at this size)."""
-    from onboard import contract
-
-    return contract.MARKER_SIZE_UNITS * unit_length_m

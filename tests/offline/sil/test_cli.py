@@ -6,7 +6,7 @@ import json
 
 import pytest
 
-from offline.cli import demo
+from offline.sil.session import shipped_policy
 from onboard.cli import main
 from onboard.daemon.fieldlog import find_logs, read_log
 
@@ -61,7 +61,7 @@ def test_racer_demo_writes_the_log_the_plot_and_the_table(tmp_path, capsys):
 
 
 def test_the_demo_drives_the_shipped_td3_policy(tmp_path):
-    policy = demo.shipped_policy()
+    policy = shipped_policy()
     if policy is None:
         pytest.skip("models/td3.onnx is not in this checkout yet")
     out = tmp_path / "demo"

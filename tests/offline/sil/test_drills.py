@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 
-from offline.sil.camera import CAMERAS, SimCamera
+from offline.sil.camera import CAMERA_INTRINSICS, SimCamera
 from offline.sil.session import SilSession, run_once
 from offline.sil.world import World
 from onboard.clocks import VirtualClock
@@ -176,9 +176,9 @@ def test_the_oval_start_shows_neither_the_finish_nor_the_end_of_the_lap(tmp_path
     track = build_track("oval-acw")
     with KobukiEmulator(stepped=True) as emulator:
         world = World(track, emulator, VirtualClock(), start="C")
-        camera = SimCamera(world, CAMERAS["d435"])
+        camera = SimCamera(world, CAMERA_INTRINSICS["d435"])
         frame = camera.latest()
-        ids = {d.id for d in MarkerDetector(CAMERAS["d435"]).detect(frame.image)}
+        ids = {d.id for d in MarkerDetector(CAMERA_INTRINSICS["d435"]).detect(frame.image)}
         assert ids and max(ids) < 30 and 0 not in ids
         assert frame.t == 0.0 and camera.latest() is frame  # one render per tick
 

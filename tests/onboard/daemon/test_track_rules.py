@@ -7,10 +7,9 @@ import pytest
 from daemon_rig import Rig
 
 from onboard.camera.intrinsics import D435_640X480
-from onboard.cli.onboard import build_detector
 from onboard.config import load_config
 from onboard.daemon.loop import highest_pair_in_view
-from onboard.perception.detect import Detection, FrameSizeError
+from onboard.perception.detect import Detection, FrameSizeError, build_detector
 
 OVAL = {"run.track": "oval-acw", "run.pairs": 90, "run.track_spec": "oval-acw"}
 

@@ -234,3 +234,16 @@ def test_a_grey_plane_seen_as_bgr_detects_as_the_grey_and_the_colour_image(rende
     expected = detector.detect(image)
     assert sorted(d.id for d in expected) == [5, 8]
     assert detector.detect(view) == expected == detector.detect(grey)
+
+
+def test_the_daemons_detector_takes_the_marker_size_from_the_config_or_the_track_unit():
+    from onboard.config import load_config
+    from onboard.perception.detect import build_detector, policy_marker_size_m
+
+    assert policy_marker_size_m(0.5) == C.MARKER_SIZE_UNITS * 0.5
+    built = build_detector(load_config(None), D435_640X480, unit_length_m=0.5)
+    assert built.marker_size_m == policy_marker_size_m(0.5) and built.unit_length_m == 0.5
+    assert built.max_id is None
+    config = load_config(None, {"camera.marker_size_m": 0.1, "run.pairs": 6})
+    sized = build_detector(config, D435_640X480, 0.5)
+    assert sized.marker_size_m == 0.1 and sized.max_id == 12

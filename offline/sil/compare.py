@@ -1,0 +1,66 @@
+"""Software in the loop against the simulator (`racer sil --compare-sim`): the same episodes run in the
+simulator's batch (offline/learning/evaluate.py: same tracks, starts, runs, camera preset and track
+noise), one row per track and the total, with both sides' Finish % and AVG Distance %.
+
+SIL's distance is given twice: from the field log (as `racer report` measures it: the highest marker
+pair the daemon steered by) and from the true pose (pair midpoints passed, the simulator's own measure).
+"""
+
+from __future__ import annotations
+
+from offline.sil.session import SilResult
+
+ALL = "all"
+COMPARISON_HEADER = ["Track", "Runs", "SIL Finish %", "Sim Finish %", "Gap (points)",
+                     "SIL AVG Distance % (log)", "SIL AVG Distance % (true pose)", "Sim AVG Distance %"]
+
+
+def compare_with_simulator(policy: str, results: list[SilResult], *, noise: bool, camera: str, seed: int,
+                           max_cycles: int | None) -> list[dict]:
+    """The episodes of ``results`` (SIL runs, in their order) again in the simulator, with ``policy``
+    (an ONNX file or ``pursuit``), the batch seeded with ``seed``: a row per track spec, then the total."""
+    from offline.learning.evaluate import Condition, Episode, run_batch, summarise
+    from onboard.control.policy import load_policy
+
+    episodes = [Episode(r.spec, r.start, {"track": r.spec}) for r in results]
+    sim = run_batch(load_policy(policy), episodes, noise=noise, condition=Condition(camera), seed=seed,
+                    max_steps=max_cycles or 2000)
+    rows = []
+    for track in [*dict.fromkeys(r.spec for r in results), ALL]:
+        theirs = summarise([r for r in sim if track == ALL or r["track"] == track])
+        ours = [r for r in results if track == ALL or r.spec == track]
+        rows.append({
+            "track": track, "runs": theirs["episodes"],
+            "sil_finish_pct": _pct_of(sum(r.finished for r in ours), len(ours)),
+            "sim_finish_pct": round(theirs["finish_pct"], 2),
+            "sil_avg_distance_pct_log": _logged_distance_pct(ours),
+            "sil_avg_distance_pct_true": _pct_of(sum(r.progress for r in ours), len(ours)),
+            "sim_avg_distance_pct": round(theirs["avg_distance_pct"], 2),
+        })
+    return rows
+
+
+def _pct_of(total: float, count: int) -> float:
+    return round(100.0 * total / count, 2)
+
+
+def _logged_distance_pct(results: list[SilResult]) -> float | None:
+    """Mean progress of the runs as `racer report` reads it from their field logs, %."""
+    from offline.tools import report
+    from onboard.daemon.fieldlog import read_log
+
+    logged = [report.summarise(read_log(r.log_path)) for r in results if r.log_path]
+    progress = [r.progress for r in logged if r.progress is not None]
+    return _pct_of(sum(progress), len(progress)) if progress else None
+
+
+def comparison_table(rows: list[dict]) -> tuple[list[str], list[list[str]]]:
+    """The rows of :func:`compare_with_simulator` as text cells under COMPARISON_HEADER."""
+
+    def pct(value: float | None) -> str:
+        return "-" if value is None else f"{value:.2f}"
+
+    body = [[r["track"], str(r["runs"]), pct(r["sil_finish_pct"]), pct(r["sim_finish_pct"]),
+             f"{r['sil_finish_pct'] - r['sim_finish_pct']:+.2f}", pct(r["sil_avg_distance_pct_log"]),
+             pct(r["sil_avg_distance_pct_true"]), pct(r["sim_avg_distance_pct"])] for r in rows]
+    return COMPARISON_HEADER, body
