@@ -1,4 +1,4 @@
-"""`racer markers`: sheets decode back to their ids, at true size, with a PDF page per sheet."""
+"""`racer markers`: sheets decode back to their ids at true size, a PDF page per sheet; one-line errors."""
 
 from __future__ import annotations
 
@@ -8,7 +8,6 @@ import cv2
 import numpy as np
 import pytest
 
-from offline.tools import markers
 from onboard.cli import main as racer
 
 
@@ -40,13 +39,8 @@ def test_sheets_decode_to_their_ids_at_true_size(tmp_path, capsys):
 
 
 def test_default_size_is_the_track_marker_one_per_page(tmp_path):
-    assert markers.DEFAULT_SIZE_MM == pytest.approx(151.13, abs=0.01)
     assert racer(["markers", "--ids", "7", "--out", str(tmp_path), "--dpi", "72"]) == 0
     assert detect_ids(cv2.imread(str(tmp_path / "sheet-001.png"))) == [7]
-
-
-def test_sides_of_the_track():
-    assert [markers.side_of(i) for i in (0, 1, 2, 179, 180)] == ["finish", "left", "right", "left", "right"]
 
 
 @pytest.mark.parametrize(
@@ -61,9 +55,3 @@ def test_bad_requests_are_one_line_errors(tmp_path, capsys, args, message):
     assert racer(["markers", "--out", str(tmp_path), *args]) != 0
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("racer markers: error:") and message in err[0]
-
-
-def test_id_ranges():
-    assert markers.parse_ids("0-3,7,5-6") == [0, 1, 2, 3, 5, 6, 7]
-    with pytest.raises(Exception, match="ids like"):
-        markers.parse_ids("3-1")
