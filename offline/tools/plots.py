@@ -254,3 +254,30 @@ def plot_training_rewards(rewards: np.ndarray, finished: np.ndarray, out: Path) 
     ax.set_title(f"Training rewards ({len(rewards)} episodes)")
     fig.tight_layout()
     return _save(fig, Path(out), dpi=100)
+
+
+# --- studies -------------------------------------------------------------------------------------------
+def plot_performance_profiles(profiles: dict[str, dict], out: Path, *, title: str | None = None) -> Path:
+    """`racer sweep report --plots`: per configuration (label -> {tau, fraction, low, high}, as
+    offline/sweep/stats.py performance_profile), the fraction of its runs with finish % >= tau, and the
+    95 % band of the stratified bootstrap where there is one (two seeds or more)."""
+    fig = Figure(figsize=(7, 4.5))
+    ax = fig.subplots()
+    for i, (label, profile) in enumerate(profiles.items()):
+        colour = PATH_COLOURS[i % len(PATH_COLOURS)]
+        tau = np.asarray(profile["tau"], dtype=float)
+        ax.step(tau, profile["fraction"], where="post", color=colour, label=label)
+        if None not in profile["low"]:
+            ax.fill_between(tau, profile["low"], profile["high"], step="post", color=colour, alpha=0.2,
+                            linewidth=0)
+    ax.set_xlabel("finish % threshold tau")
+    ax.set_ylabel("fraction of runs with finish % >= tau")
+    ax.set_xlim(0, 100)
+    ax.set_ylim(-0.02, 1.02)
+    ax.grid(alpha=GRID_ALPHA)
+    ax.legend(loc="lower left", fontsize=8)
+    ax.set_title(title or "Performance profile (runs = seeds x evaluation rows)")
+    fig.tight_layout()
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    return _save(fig, out, dpi=100)

@@ -26,6 +26,7 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
     "evaluate": (
         "offline.cli.evaluate", "offline", "the paper's simulated tables for a policy or the baseline"
     ),
+    "sweep": ("offline.cli.sweep", "sweep", "many trainings on Ray (a study), and statistics across seeds"),
     "sil": ("offline.cli.sil", "offline", "software in the loop: the onboard daemon races the simulator"),
     "demo": (
         "offline.cli.demo", "offline", "one oval lap in software in the loop with the shipped TD3 policy"
