@@ -34,8 +34,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add("--max-cycles", type=int, metavar="N", help="exit after N control cycles [run.max_cycles]")
 
 
-def run(args: argparse.Namespace) -> int:
-    config = load_config(
+def _config(args: argparse.Namespace):
+    """The configuration file's keys with the flags that were given on top."""
+    return load_config(
         args.config,
         {
             "policy.path": args.policy,
@@ -53,6 +54,10 @@ def run(args: argparse.Namespace) -> int:
             "run.max_cycles": args.max_cycles,
         },
     )
+
+
+def run(args: argparse.Namespace) -> int:
+    config = _config(args)
     logging.basicConfig(
         level=config.log.level.upper(), stream=sys.stderr, format="%(levelname)s %(name)s: %(message)s"
     )
