@@ -4,8 +4,8 @@
 
 Runs the whole onboard stack as `racer demo` does (daemon, detector on rendered frames, driver on a
 pty to the stepped emulator) and prints the wall time of the lap, the virtual time it covered, the
-speed-up over real time (goal: >= 20x, i.e. the lap in <= 10 s wall), the process CPU time, and the
-median per-cycle cost of each stage from the field log (render = the sim camera's capture).
+speed-up over real time, the process CPU time, and the mean per-cycle cost of each stage from the
+field log (capture = the sim camera's render). The goal and the measured figures: docs/sil.md.
 """
 
 from __future__ import annotations

@@ -1,0 +1,34 @@
+"""offline/sil/compare.py: SIL runs beside the same episodes in the simulator, per track and in total."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from offline.sil.compare import COMPARISON_HEADER, compare_with_simulator, comparison_table
+from offline.sil.session import SilResult
+
+
+def sil_result(spec: str, start: str, *, finished: bool, progress: float) -> SilResult:
+    return SilResult(label=spec, spec=spec, start=start, log_path=None,
+                     stop_reason="finish" if finished else "bumper", crash=None, progress=progress, cycles=10,
+                     virtual_s=2.0, wall_s=0.1, path=np.zeros((0, 4)))
+
+
+def test_the_same_episodes_in_the_simulator_a_row_per_track_and_the_total():
+    results = [sil_result("0x8", "L", finished=True, progress=1.0),
+               sil_result("0x8", "R", finished=False, progress=0.5),
+               sil_result("0x6", "C", finished=True, progress=1.0)]
+    rows = compare_with_simulator("pursuit", results, noise=False, camera="d435", seed=0, max_cycles=None)
+    assert [(r["track"], r["runs"]) for r in rows] == [("0x8", 2), ("0x6", 1), ("all", 3)]
+    assert [r["sil_finish_pct"] for r in rows] == [50.0, 100.0, 66.67]
+    assert [r["sil_avg_distance_pct_true"] for r in rows] == [75.0, 100.0, 83.33]
+    assert all(r["sil_avg_distance_pct_log"] is None for r in rows)  # no field logs
+    assert all(r["sim_finish_pct"] == 100.0 for r in rows)  # pursuit finishes short straights
+
+
+def test_the_comparison_table_shows_the_gap_in_points():
+    row = {"track": "left", "runs": 30, "sil_finish_pct": 96.67, "sim_finish_pct": 100.0,
+           "sil_avg_distance_pct_log": None, "sil_avg_distance_pct_true": 98.5, "sim_avg_distance_pct": 99.25}
+    header, body = comparison_table([row])
+    assert header == COMPARISON_HEADER and len(header) == len(body[0])
+    assert body == [["left", "30", "96.67", "100.00", "-3.33", "-", "98.50", "99.25"]]
