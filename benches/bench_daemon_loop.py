@@ -84,9 +84,9 @@ def run_loop(clock, *, cycles: int | None, policy_name: str, log_dir: str, secon
         wall = time.perf_counter() - started
     (path,) = find_logs([log_dir])
     log = read_log(path)
-    latency = np.array([c["timing_ms"]["total"] for c in log.cycles])
-    stages = {k: np.array([c["timing_ms"][k] for c in log.cycles]) for k in log.cycles[0]["timing_ms"]}
-    moving = sum(c["safety"]["move"] for c in log.cycles)
+    latency = np.array([c.timing_ms.total for c in log.cycles])
+    stages = {k: np.array([vars(c.timing_ms)[k] for c in log.cycles]) for k in vars(log.cycles[0].timing_ms)}
+    moving = sum(c.safety.move for c in log.cycles)
     return result, latency, stages, moving, wall, log.footer
 
 

@@ -71,8 +71,8 @@ def policy_label(header: dict) -> str:
 
 def summarise(log: FieldLog) -> RunSummary:
     track = log.track
-    highest = max((c["pair"]["index"] for c in log.cycles if c.get("pair")), default=0)
-    stops = [c["safety"]["stop"] for c in log.cycles if (c.get("safety") or {}).get("stop")]
+    highest = max((c.pair.index for c in log.cycles if c.pair), default=0)
+    stops = [c.safety.stop for c in log.cycles if c.safety and c.safety.stop]
     if log.footer is not None:
         reason = log.footer.get("stop_reason") or "unknown"
     else:

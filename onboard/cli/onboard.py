@@ -66,8 +66,9 @@ def run(args: argparse.Namespace) -> int:
     from onboard.camera.intrinsics import load_calibration
     from onboard.camera.uri import open_camera
     from onboard.control.policy import load_policy
-    from onboard.daemon.loop import Daemon, DeploymentSpeeds
+    from onboard.daemon.loop import Daemon
     from onboard.daemon.notify import Notifier
+    from onboard.daemon.speeds import DeploymentSpeeds
     from onboard.errors import ConfigError
     from onboard.perception.detect import build_detector
 

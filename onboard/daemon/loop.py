@@ -1,53 +1,55 @@
 """The robot's control loop: camera -> ArUco -> state -> policy -> safety -> Kobuki, at the policy's rate.
 
-One cycle, every period (200 ms at 5 Hz) on an absolute schedule:
+One cycle, every control period (1 / the contract's control_rate_hz) on an absolute schedule, in three
+steps:
 
-1. the newest camera frame (its age counts: older than two periods is no observation);
-2. ArUco detections with pose, in track units (onboard/perception/detect.py); a frame whose size differs from
-   the calibration's is refused before the first run is armed and, later, is a ``frame_size`` stop;
-3. the state, the marker pair, theta and the reward, with the simulator's own
-   functions (onboard/perception/state.py);
-4. the policy's angular velocity (onboard/control/policy.py);
-5. the safety machine (onboard/daemon/safety.py) on all of the above plus the Kobuki's bumper, cliff, wheel
-   drop and link, and the buttons pressed since the previous cycle (the driver latches every press);
-6. the base command: ``driver.set_velocity(v, w)`` when armed and safe, else ``driver.stop()``;
-7. a field-log line (onboard/daemon/fieldlog.py) while a run is on, and sd_notify status and watchdog pings.
+perceive
+    1. the newest camera frame (its age counts: older than two periods is no observation);
+    2. ArUco detections with pose, in track units (onboard/perception/detect.py); a frame whose size
+       differs from the calibration's is refused before the first run is armed and, later, is a
+       ``frame_size`` stop;
+    3. the state, the marker pair, theta and the reward, with the simulator's own functions
+       (onboard/perception/state.py);
+decide
+    4. the policy's angular velocity (onboard/control/policy.py);
+    5. the safety machine (onboard/daemon/safety.py) on all of the above plus the Kobuki's bumper,
+       cliff, wheel drop and link, and the buttons pressed since the previous cycle (the driver
+       latches every press);
+act
+    6. the base command: ``driver.set_velocity(v, w)`` when armed and safe, else ``driver.stop()``, at
+       the deployment speeds (onboard/daemon/speeds.py);
+    7. the cycle's record (onboard/daemon/fieldlog.py ``CycleRecord``), a field-log line while a run is
+       on (onboard/daemon/progress.py), and sd_notify status and watchdog pings.
 
 Every stage is timed with ``time.perf_counter`` (real compute time, also under a virtual clock), and
 the whole frame-to-command path also in process CPU time (what it costs without waiting for a core); the
 schedule runs on the injected clock (``now()``, ``sleep_until(t)``), so the software-in-the-loop and
 the tests run this very loop on virtual time. A cycle more than a period late skips the missed slots
 and counts them as deadline misses instead of bursting to catch up.
-
-Speeds. The policy was trained at ``linear_speed_units_s`` with angular velocities in rad/s. On a track
-whose unit is ``unit_length_m`` metres that speed is ``linear_speed_units_s * unit_length_m`` m/s; a
-deployment ``speed_scale`` (the paper had to slow the real robot for motion blur) multiplies both v and
-w, so the curvature w / v and hence the driven path stay those of the policy.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import logging
 import math
 import os
-import socket
-import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
-from onboard import contract as C
+from onboard.camera.frames import Frame
 from onboard.clocks import Clock, MonotonicClock
 from onboard.config import DaemonConfig
 from onboard.daemon import safety
-from onboard.daemon.fieldlog import FieldLogWriter
+from onboard.daemon.cycle import Decision, Perception, Stopwatch
+from onboard.daemon.fieldlog import CurrentPair, CycleRecord, FrameStamp, KobukiStatus, SafetyStatus
 from onboard.daemon.notify import Notifier
+from onboard.daemon.runs import Run, highest_pair_in_view, pair_index, run_header
+from onboard.daemon.speeds import DeploymentSpeeds
 from onboard.errors import RacerError
-from onboard.perception.detect import FrameSizeError
+from onboard.perception.detect import Detection, FrameSizeError
 from onboard.perception.state import (
     build_state,
     detections_to_arrays,
@@ -63,40 +65,6 @@ CAMERA_STARTUP_TIMEOUT_S = 5.0  # wait this long for the first frame before the 
 STATUS_EVERY_S = 1.0  # sd_notify STATUS rate
 
 
-@dataclass(frozen=True)
-class DeploymentSpeeds:
-    """The speeds the robot drives at, from the policy's contract and the [drive] configuration."""
-
-    unit_length_m: float  # one track unit on this track
-    training_speed_m_s: float  # the training speed on this track: contract units/s x unit length
-    scale: float  # deployment / training; w is scaled alike
-    linear_speed_m_s: float  # what the base is sent
-
-    @classmethod
-    def from_contract(cls, contract, drive) -> DeploymentSpeeds:
-        unit = drive.unit_length_m or contract.unit_length_m
-        training = contract.linear_speed_units_s * unit
-        scale = drive.linear_speed_m_s / training if drive.linear_speed_m_s else drive.speed_scale
-        return cls(unit, training, scale, training * scale)
-
-    def warnings(self, contract) -> list[str]:
-        notes = []
-        step_units = contract.linear_speed_units_s / contract.control_rate_hz
-        if not math.isclose(self.scale, 1.0, rel_tol=1e-9):
-            notes.append(
-                f"deployment speed {self.linear_speed_m_s:.3f} m/s differs from the training speed "
-                f"{self.training_speed_m_s:.3f} m/s (scale {self.scale:.3f}; w scaled alike, so the path "
-                f"is kept but the policy sees {self.scale * step_units:.3f} units per step instead of "
-                f"{step_units:.3f})"
-            )
-        if not math.isclose(self.unit_length_m, contract.unit_length_m, rel_tol=1e-9):
-            notes.append(
-                f"track unit {self.unit_length_m:.3f} m differs from the policy's "
-                f"{contract.unit_length_m:.3f} m"
-            )
-        return notes
-
-
 @dataclass
 class DaemonResult:
     cycles: int = 0  # control cycles run
@@ -104,37 +72,6 @@ class DaemonResult:
     runs: int = 0  # runs armed
     stop_reasons: list[str] = dataclasses.field(default_factory=list)  # one per run, in order
     log_paths: list[Path] = dataclasses.field(default_factory=list)  # one field log per run
-
-
-@dataclass
-class _Run:
-    """The run in progress: its log and counters for the footer."""
-
-    writer: FieldLogWriter
-    started_t: float
-    cycles: int = 0
-    moving_cycles: int = 0
-    no_pair_cycles: int = 0
-    detections: int = 0
-    deadline_misses: int = 0
-    highest_pair: int = 0
-    max_latency_ms: float = 0.0
-
-
-def pair_index(left_id: int, right_id: int) -> int:
-    """The track pair a (left odd, right even) id pair belongs to; pair k is ids (2k-1, 2k)."""
-    return min((left_id + 1) // 2, right_id // 2)
-
-
-def highest_pair_in_view(detections, pairs: int | None = None) -> int:
-    """The highest pair k with both markers (ids 2k-1, 2k) detected, k <= ``pairs`` when known; else 0.
-
-    The finish rule's input: both markers, and a pair of this track, so that one misread id (ArUco
-    misreads distant markers now and then, e.g. as id 762) cannot pass for the end of the track.
-    """
-    ids = {int(d.id) for d in detections}
-    complete = (right // 2 for right in ids if right > C.FINISH_ID and right % 2 == 0 and right - 1 in ids)
-    return max((k for k in complete if pairs is None or k <= pairs), default=0)
 
 
 class Daemon:
@@ -173,10 +110,10 @@ class Daemon:
             log.warning(self.warnings[-1])
         self.safety = safety.initial_state(autostart=config.run.autostart)
         self.result = DaemonResult()
-        self._run: _Run | None = None
+        self._run: Run | None = None
         self._stop_request: str | None = None
         self._last_status_t = -math.inf
-        self._last_line: dict[str, Any] = {}
+        self._last_record: CycleRecord | None = None
         self._frame_error: str | None = None  # the previous frame's, to log a new error once
 
     # --- control --------------------------------------------------------------------------------
@@ -256,38 +193,58 @@ class Daemon:
             self.notifier.stopping(f"stopped: {reason}")
 
     # --- one cycle --------------------------------------------------------------------------------
-    def cycle(self, scheduled_t: float) -> dict[str, Any]:
-        """Run one control cycle scheduled at ``scheduled_t`` (clock s); returns its log record."""
-        t0, cpu0 = time.perf_counter(), time.process_time()
+    def cycle(self, scheduled_t: float) -> CycleRecord:
+        """Run one control cycle scheduled at ``scheduled_t`` (clock s); returns its record."""
+        watch = Stopwatch()
+        seen = self.perceive(watch)
+        decision = self.decide(seen, watch)
+        return self.act(scheduled_t, seen, decision, watch)
+
+    def perceive(self, watch: Stopwatch) -> Perception:
+        """The newest frame, its detections, and the state, pair, reward the simulator would compute."""
         frame = self.camera.latest()
         now = self.clock.now()
-        frame_age = None if frame is None else now - frame.t
-        t1 = time.perf_counter()
+        watch.lap("capture")
         detections, frame_error = self._detect(frame)
-        t2 = time.perf_counter()
+        watch.lap("detect")
         ids, x, z, valid = detections_to_arrays(detections)
-        state = build_state(ids, x, z, valid)
         has_pair, _, _, theta, left_id, right_id = find_pair(ids, x, z, valid)
-        r = float(reward(theta, has_pair)[0])
-        finished = bool(finish_seen(ids, valid)[0])
-        nearest = float(nearest_distance(x, z, valid)[0])
-        pair = bool(has_pair[0])
-        t3 = time.perf_counter()
-        w_policy, policy_error = self._act(state, theta, has_pair)
-        t4 = time.perf_counter()
+        pair = None
+        if has_pair[0]:
+            left, right = int(left_id[0]), int(right_id[0])
+            pair = CurrentPair(left, right, pair_index(left, right))
+        seen = Perception(
+            now_s=now,
+            frame=frame,
+            frame_error=frame_error,
+            detections=detections,
+            state=build_state(ids, x, z, valid),
+            theta=theta,
+            has_pair=has_pair,
+            pair=pair,
+            reward=float(reward(theta, has_pair)[0]),
+            finish_seen=bool(finish_seen(ids, valid)[0]),
+            nearest_units=float(nearest_distance(x, z, valid)[0]),
+        )
+        watch.lap("state")
+        return seen
 
+    def decide(self, seen: Perception, watch: Stopwatch) -> Decision:
+        """The policy's angular velocity, then the safety machine on it, the sensors and the buttons."""
+        w_policy, policy_error = self._policy_w(seen.state, seen.theta, seen.has_pair)
+        watch.lap("policy")
         feedback = self.driver.latest("basic_sensor_data")
         sensors = feedback[0] if feedback is not None else None
         pressed = self.driver.pressed_buttons()
         inputs = safety.SafetyInputs(
-            has_pair=pair,
-            finish_seen=finished,
-            nearest_distance_units=nearest,
-            frame_age_s=frame_age,
+            has_pair=seen.pair is not None,
+            finish_seen=seen.finish_seen,
+            nearest_distance_units=seen.nearest_units,
+            frame_age_s=seen.frame_age_s,
             camera_lost=bool(self.camera.lost),
             link_alive=bool(self.driver.alive),
-            highest_pair_in_view=highest_pair_in_view(detections, self.config.run.pairs),
-            frame_error=frame_error,
+            highest_pair_in_view=highest_pair_in_view(seen.detections, self.config.run.pairs),
+            frame_error=seen.frame_error,
             bumper=sensors.bumper if sensors else 0,
             cliff=sensors.cliff if sensors else 0,
             wheel_drop=sensors.wheel_drop if sensors else 0,
@@ -296,76 +253,71 @@ class Daemon:
         )
         verdict = safety.evaluate(self.safety, inputs, self.limits)
         self.safety = verdict.state
+        return Decision(w_policy, inputs, verdict, feedback)
+
+    def act(self, scheduled_t: float, seen: Perception, decision: Decision, watch: Stopwatch) -> CycleRecord:
+        """Command the base as decided, start or end the run, log the cycle; returns its record."""
+        verdict = decision.verdict
         if verdict.move:
             v = self.speeds.linear_speed_m_s
-            w = w_policy * self.speeds.scale
+            w = decision.w_policy_rad_s * self.speeds.scale
             self.driver.set_velocity(v, w)
         else:
             v = w = 0.0
             self.driver.stop()
-        t5, cpu5 = time.perf_counter(), time.process_time()
-
+        watch.lap("command")
+        timings = watch.timings()
         self.result.cycles += 1
         if verdict.armed_now:
             self._start_run(scheduled_t)
-        pair_k = pair_index(int(left_id[0]), int(right_id[0])) if pair else None
-        timing_ms = {
-            "capture": (t1 - t0) * 1e3,
-            "detect": (t2 - t1) * 1e3,
-            "state": (t3 - t2) * 1e3,
-            "policy": (t4 - t3) * 1e3,
-            "command": (t5 - t4) * 1e3,
-            "total": (t5 - t0) * 1e3,
-            "cpu": (cpu5 - cpu0) * 1e3,  # process CPU time over "total": without the waits for a core
-        }
-        record = {
-            "n": self.result.cycles,
-            "t": scheduled_t,
-            "late_s": now - scheduled_t,
-            "frame": None if frame is None else {"seq": frame.seq, "t": frame.t, "age_s": frame_age},
-            "frame_error": frame_error,
-            "detections": [[int(d.id), float(d.x), float(d.z)] for d in detections],
-            "state": state[0],
-            "pair": {"left": int(left_id[0]), "right": int(right_id[0]), "index": pair_k} if pair else None,
-            "theta": float(theta[0]) if pair else None,
-            "reward": r,
-            "nearest": nearest,
-            "w_policy": w_policy,
-            "v": v,
-            "w": w,
-            "command": self.driver.last_command,
-            "kobuki": self._feedback_summary(feedback),
-            "odom": self._odometry(),
-            "timing_ms": timing_ms,
-            "safety": {
-                "mode": self.safety.mode,
-                "move": verdict.move,
-                "no_pair": self.safety.cycles_without_pair,
-                "highest_seen": self.safety.highest_pair_seen,
-                "stop": verdict.stopped_now,
-                "pressed": pressed,
-            },
-        }
-        self._last_line = record
+        record = self._record(scheduled_t, seen, decision, v, w, timings)
+        self._last_record = record
         if self._run is not None:
-            run = self._run
-            run.cycles += 1
-            run.moving_cycles += verdict.move
-            run.no_pair_cycles += not pair
-            run.detections += len(detections)
-            run.max_latency_ms = max(run.max_latency_ms, timing_ms["total"])
-            if pair_k is not None:
-                run.highest_pair = max(run.highest_pair, pair_k)
-            run.writer.cycle({"i": run.cycles, **record})
+            self._run.record(record)
             if verdict.stopped_now:
                 self._end_run(verdict.stopped_now, self.safety.detail)
         if verdict.stopped_now:
             level = logging.INFO if verdict.stopped_now in ("finish", "disarmed") else logging.WARNING
             log.log(level, "stop: %s (%s)", verdict.stopped_now, self.safety.detail)
-        self._notify(now, healthy=record["late_s"] <= self.period_s and not inputs.camera_lost)
+        self._notify(seen.now_s, healthy=record.late_s <= self.period_s and not decision.inputs.camera_lost)
         return record
 
-    def _detect(self, frame) -> tuple[list, str | None]:
+    def _record(
+        self, scheduled_t: float, seen: Perception, decision: Decision, v: float, w: float, timings
+    ) -> CycleRecord:
+        """The cycle's record: what it saw and decided, what it sent (v m/s, w rad/s), what it cost."""
+        frame = seen.frame
+        return CycleRecord(
+            i=None if self._run is None else self._run.cycles + 1,
+            n=self.result.cycles,
+            t=scheduled_t,
+            late_s=seen.now_s - scheduled_t,
+            frame=None if frame is None else FrameStamp(frame.seq, frame.t, seen.frame_age_s),
+            frame_error=seen.frame_error,
+            detections=[(int(d.id), float(d.x), float(d.z)) for d in seen.detections],
+            state=seen.state[0].tolist(),
+            pair=seen.pair,
+            theta=float(seen.theta[0]) if seen.pair else None,
+            reward=seen.reward,
+            nearest=seen.nearest_units,
+            w_policy=decision.w_policy_rad_s,
+            v=v,
+            w=w,
+            command=self.driver.last_command,
+            kobuki=self._kobuki_status(decision.feedback),
+            odom=self._odometry(),
+            timing_ms=timings,
+            safety=SafetyStatus(
+                mode=self.safety.mode,
+                move=decision.verdict.move,
+                no_pair=self.safety.cycles_without_pair,
+                highest_seen=self.safety.highest_pair_seen,
+                stop=decision.verdict.stopped_now,
+                pressed=decision.inputs.pressed,
+            ),
+        )
+
+    def _detect(self, frame: Frame | None) -> tuple[list[Detection], str | None]:
         """The frame's detections and None, or no detections and why the frame is unusable."""
         if frame is None:
             return [], None
@@ -378,7 +330,7 @@ class Daemon:
         self._frame_error = error
         return detections, error
 
-    def _act(self, state: np.ndarray, theta: np.ndarray, has_pair: np.ndarray) -> tuple[float, str | None]:
+    def _policy_w(self, state: np.ndarray, theta: np.ndarray, has_pair) -> tuple[float, str | None]:
         """The policy's angular velocity (rad/s) and None, or (0, the error) for any failure."""
         try:
             w = np.asarray(self.policy.act(state, theta, has_pair=has_pair), dtype=np.float64)
@@ -389,21 +341,21 @@ class Daemon:
             return 0.0, f"non-finite angular velocity {w}"
         return w, None
 
-    def _feedback_summary(self, feedback) -> dict[str, Any] | None:
+    def _kobuki_status(self, feedback) -> KobukiStatus | None:
         if feedback is None:
             return None
         record, t_received = feedback
-        return {
-            "bumper": record.bumper,
-            "cliff": record.cliff,
-            "wheel_drop": record.wheel_drop,
-            "buttons": record.buttons,
-            "battery_v": record.battery_v,
-            "charger": record.charger,
-            "overcurrent": record.overcurrent,
-            "age_s": self.driver.clock() - t_received,  # on the driver's own clock
-            "alive": bool(self.driver.alive),
-        }
+        return KobukiStatus(
+            bumper=record.bumper,
+            cliff=record.cliff,
+            wheel_drop=record.wheel_drop,
+            buttons=record.buttons,
+            battery_v=record.battery_v,
+            charger=record.charger,
+            overcurrent=record.overcurrent,
+            age_s=self.driver.clock() - t_received,  # on the driver's own clock
+            alive=bool(self.driver.alive),
+        )
 
     def _odometry(self) -> list[float] | None:
         odometry = self.driver.odometry
@@ -411,79 +363,32 @@ class Daemon:
 
     # --- runs and their logs ----------------------------------------------------------------------
     def _start_run(self, t: float) -> None:
-        writer = FieldLogWriter.create(
-            self.log_dir,
-            self._header(),
-            label=f"{self.config.run.track}-{self.config.run.start or 'X'}",
-            fsync=self.config.log.fsync,
+        header = run_header(
+            self.config,
+            self.policy,
+            self.speeds,
+            period_s=self.period_s,
+            run_index=self.result.runs + 1,
+            warnings=self.warnings,
         )
-        self._run = _Run(writer, started_t=t)
+        self._run = Run.start(self.log_dir, header, self.config, t)
         self.result.runs += 1
-        self.result.log_paths.append(writer.path)
-        log.info("run %d armed: logging to %s", self.result.runs, writer.path)
+        self.result.log_paths.append(self._run.writer.path)
+        log.info("run %d armed: logging to %s", self.result.runs, self._run.writer.path)
 
     def _end_run(self, reason: str, detail: str | None) -> None:
         run, self._run = self._run, None
-        pairs = self.config.run.pairs
-        finished = reason == "finish"
-        progress = 1.0 if finished else (run.highest_pair / pairs if pairs else None)
-        run.writer.close(
-            {
-                "stop_reason": reason,
-                "stop_detail": detail,
-                "finished": finished,
-                "highest_pair": run.highest_pair,
-                "pairs": pairs,
-                "progress": progress,
-                "cycles": run.cycles,
-                "moving_cycles": run.moving_cycles,
-                "no_pair_cycles": run.no_pair_cycles,
-                "detections": run.detections,
-                "deadline_misses": run.deadline_misses,
-                "max_latency_ms": run.max_latency_ms,
-                "duration_s": self.clock.now() - run.started_t,
-                "ended_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-            }
-        )
+        run.close(reason, detail, pairs=self.config.run.pairs, now_s=self.clock.now())
         self.result.stop_reasons.append(reason)
-
-    def _header(self) -> dict[str, Any]:
-        contract = self.policy.contract
-        policy_path = getattr(self.policy, "path", None)
-        policy = {
-            "source": self.config.policy.path,
-            "contract": {k: v for k, v in dataclasses.asdict(contract).items() if k != "metadata"},
-            "metadata": dict(contract.metadata),
-        }
-        if policy_path is not None and Path(policy_path).is_file():
-            policy["sha256"] = hashlib.sha256(Path(policy_path).read_bytes()).hexdigest()
-        return {
-            "started_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-            "software": {"name": "aruco-racer", "version": C.software_version()},
-            "host": socket.gethostname(),
-            "pid": os.getpid(),
-            "run_index": self.result.runs + 1,
-            "period_s": self.period_s,
-            "track": {
-                "label": self.config.run.track,
-                "start": self.config.run.start,
-                "pairs": self.config.run.pairs,
-                "spec": self.config.run.track_spec,
-            },
-            "policy": policy,
-            "deployment": dataclasses.asdict(self.speeds),
-            "config": self.config.to_dict(),
-            "warnings": self.warnings,
-        }
 
     # --- systemd ------------------------------------------------------------------------------------
     def _status_text(self) -> str:
-        line = self._last_line
+        record = self._last_record
         mode = self.safety.mode + (f" ({self.safety.reason})" if self.safety.mode == safety.STOPPED else "")
-        pair = line.get("pair")
+        pair = record.pair if record else None
         return (
             f"{mode}; run {self.result.runs}; cycle {self.result.cycles}; "
-            f"pair {pair['index'] if pair else '-'}; w {line.get('w', 0.0):+.2f} rad/s; "
+            f"pair {pair.index if pair else '-'}; w {record.w if record else 0.0:+.2f} rad/s; "
             f"{self.result.deadline_misses} missed"
         )
 
@@ -492,4 +397,3 @@ class Daemon:
         if now - self._last_status_t >= STATUS_EVERY_S:
             self._last_status_t = now
             self.notifier.status(self._status_text())
-

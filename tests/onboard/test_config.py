@@ -77,7 +77,7 @@ def test_the_example_documents_every_key_and_loads_as_the_defaults():
 
 def test_deployment_speeds_from_the_contract_and_the_drive_section():
     from onboard.contract import PolicyContract
-    from onboard.daemon.loop import DeploymentSpeeds
+    from onboard.daemon.speeds import DeploymentSpeeds
 
     contract = PolicyContract("td3", linear_speed_units_s=0.5, unit_length_m=0.85)
     same = DeploymentSpeeds.from_contract(contract, load_config(None).drive)

@@ -24,7 +24,7 @@ def test_racer_sil_runs_every_track_start_and_run_and_prints_the_table(tmp_path,
     assert [(r["start"], r["stop_reason"]) for r in summary] == [("L", "finish")] * 2 + [("R", "finish")] * 2
     # Two noisy runs from the same start race differently drawn tracks.
     first, second = (read_log(r["log"]) for r in summary[:2])
-    assert [c["detections"] for c in first.cycles] != [c["detections"] for c in second.cycles]
+    assert [c.detections for c in first.cycles] != [c.detections for c in second.cycles]
     assert (out / "path-0x8.png").stat().st_size > 10_000
     text = capsys.readouterr().out
     assert "0x8 Finish %" in text and "pursuit" in text and "100.00" in text

@@ -35,7 +35,7 @@ def assert_stopped(s: SilSession, result, reason: str) -> dict:
     log = read_log(result.log_path)
     assert log.footer is not None and log.footer["stop_reason"] == reason
     last = log.cycles[-1]
-    assert last["safety"]["stop"] == reason and last["command"] == [0, 0]
+    assert last.safety.stop == reason and last.command == (0, 0)
     assert s.settle(lambda: stopped_base(s)), (s.emulator.commanded, s.emulator.velocity)
     return log
 
@@ -45,9 +45,9 @@ def test_a_clean_run_finishes_and_is_the_same_every_time(tmp_path):
     second = run_once("pursuit", SHORT, "L", log_dir=tmp_path / "b")
     assert first.stop_reason == "finish" and first.progress == 1.0 and first.crash is None
     a, b = read_log(first.log_path), read_log(second.log_path)
-    assert [c["command"] for c in a.cycles] == [c["command"] for c in b.cycles]
-    assert [c["detections"] for c in a.cycles] == [c["detections"] for c in b.cycles]
-    assert [c["kobuki"]["age_s"] for c in a.cycles] == [c["kobuki"]["age_s"] for c in b.cycles]
+    assert [c.command for c in a.cycles] == [c.command for c in b.cycles]
+    assert [c.detections for c in a.cycles] == [c.detections for c in b.cycles]
+    assert [c.kobuki.age_s for c in a.cycles] == [c.kobuki.age_s for c in b.cycles]
     assert np.array_equal(first.path, second.path)
     assert first.handover_timeouts == 0
     # The robot really drove: forward at the policy's 0.5 units/s (after the acceleration limit),
@@ -69,11 +69,11 @@ def test_markers_covered_stops_the_base_on_the_10th_cycle_without_a_pair(tmp_pat
         s.at(s.cycle_time(20), lambda: cover(True))
         result = s.run()
         log = assert_stopped(s, result, "no_pair")
-        counts = [c["safety"]["no_pair"] for c in log.cycles]
+        counts = [c.safety.no_pair for c in log.cycles]
         assert counts[5:14] == list(range(1, 10)) and counts[14] == 0  # 9 covered cycles, no stop
-        assert all(c["safety"]["move"] for c in log.cycles[:19])
+        assert all(c.safety.move for c in log.cycles[:19])
         assert counts[19:] == list(range(1, 11))  # stopped on exactly the 10th
-        assert len(log.cycles) == 29 and log.cycles[-1]["n"] == 29
+        assert len(log.cycles) == 29 and log.cycles[-1].n == 29
 
 
 def test_a_frozen_camera_is_a_stale_frame_stop(tmp_path):
@@ -83,7 +83,7 @@ def test_a_frozen_camera_is_a_stale_frame_stop(tmp_path):
         log = assert_stopped(s, result, "stale_frame")
         # Frames older than two periods (0.4 s) are no observation: the stop comes within 3 cycles.
         assert 5 <= len(log.cycles) <= 7
-        assert log.cycles[-1]["frame"]["age_s"] > 0.4 - 1e-9
+        assert log.cycles[-1].frame.age_s > 0.4 - 1e-9
 
 
 def test_garbage_and_corrupted_packets_do_not_disturb_the_run(tmp_path):
@@ -98,7 +98,7 @@ def test_garbage_and_corrupted_packets_do_not_disturb_the_run(tmp_path):
         stats = s.driver.parser_stats
         assert stats.rejected_packets >= 18 and stats.rejected_bytes > 9 * 64
         log = assert_stopped(s, result, "finish")
-        assert all(c["kobuki"]["alive"] for c in log.cycles)
+        assert all(c.kobuki.alive for c in log.cycles)
 
 
 def test_a_burst_of_corrupted_packets_is_a_lost_link(tmp_path):

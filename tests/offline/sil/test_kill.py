@@ -37,7 +37,7 @@ def moving_cycles(log_dir) -> int:
     logs = find_logs([log_dir]) if log_dir.is_dir() else []
     if not logs:
         return 0
-    return sum(1 for c in read_log(logs[0]).cycles if c["command"][0] > 0)
+    return sum(1 for c in read_log(logs[0]).cycles if c.command[0] > 0)
 
 
 def test_sigkill_then_racer_kobuki_stop_zeroes_the_base(tmp_path):

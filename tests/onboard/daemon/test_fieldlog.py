@@ -1,38 +1,97 @@
 """Field logs (onboard/daemon/fieldlog.py): header, cycles, footer, flushing, and reading damaged files."""
 
+import dataclasses
 import json
 import math
 
 import numpy as np
 import pytest
 
-from onboard.daemon.fieldlog import FieldLogWriter, find_logs, read_log
+from onboard.daemon.fieldlog import (
+    CurrentPair,
+    CycleRecord,
+    FieldLogWriter,
+    FrameStamp,
+    KobukiStatus,
+    SafetyStatus,
+    StageTimings,
+    find_logs,
+    read_log,
+)
 from onboard.errors import RacerError
+
+CYCLE_KEYS = (
+    "type i n t late_s frame frame_error detections state pair theta reward nearest w_policy v w command "
+    "kobuki odom timing_ms safety"
+).split()
+
+
+def cycle_record(i: int = 1, **changes) -> CycleRecord:
+    """A cycle as the daemon records it: a pair in view, feedback from the base, moving."""
+    record = CycleRecord(
+        i=i,
+        n=i + 2,
+        t=0.2 * i,
+        late_s=0.001,
+        frame=FrameStamp(seq=7, t=0.19, age_s=0.011),
+        frame_error=None,
+        detections=[(5, -0.4, 1.5), (6, 0.4, 1.5)],
+        state=[-0.4, 1.5, 0.4, 1.5] + [0.0, 10.0] * 4,
+        pair=CurrentPair(left=5, right=6, index=3),
+        theta=0.0,
+        reward=10.0,
+        nearest=1.55,
+        w_policy=0.1,
+        v=0.425,
+        w=0.1,
+        command=(425, 4250),
+        kobuki=KobukiStatus(0, 0, 0, 0, 16.2, 0, 0, age_s=0.004, alive=True),
+        odom=[0.1, 0.0, 0.01, 0.425, 0.1],
+        timing_ms=StageTimings(0.01, 4.0, 0.1, 0.2, 0.3, 4.61, 4.5),
+        safety=SafetyStatus("armed", move=True, no_pair=0, highest_seen=9, stop=None, pressed=0),
+    )
+    return dataclasses.replace(record, **changes)
 
 
 def test_round_trip_with_numpy_values_and_non_finite_numbers(tmp_path):
     writer = FieldLogWriter.create(
         tmp_path / "logs", {"track": {"label": "left", "start": "C"}}, label="left-C"
     )
-    writer.cycle(
-        {"i": 1, "state": np.arange(12, dtype=np.float32) / 3, "nearest": math.inf, "ok": np.bool_(True)}
-    )
+    record = cycle_record()
+    writer.cycle(record)
+    writer.cycle(cycle_record(2, state=np.arange(12, dtype=np.float32) / 3, nearest=math.inf, pair=None))
     writer.close({"stop_reason": "finish"})
     (path,) = find_logs([tmp_path / "logs"])
     assert path.name.startswith("run-") and path.name.endswith("-left-C.jsonl")
     log = read_log(path)
     assert log.track == {"label": "left", "start": "C"}
-    assert log.cycles[0]["nearest"] is None and log.cycles[0]["ok"] is True
-    assert log.cycles[0]["state"][1] == pytest.approx(1 / 3, abs=1e-6)
+    assert log.cycles[0] == record
+    assert log.cycles[1].nearest is None and log.cycles[1].pair is None
+    assert log.cycles[1].state[1] == pytest.approx(1 / 3, abs=1e-6)
     assert log.footer == {"type": "footer", "stop_reason": "finish"}
     assert not log.truncated and log.warnings == []
-    for line in path.read_text().splitlines():
-        json.loads(line)  # strict JSON: no NaN/Infinity
+    lines = [json.loads(line) for line in path.read_text().splitlines()]  # strict JSON: no NaN/Infinity
+    assert list(lines[1]) == CYCLE_KEYS  # the line's keys, in this order
+    assert lines[1]["pair"] == {"left": 5, "right": 6, "index": 3} and lines[1]["command"] == [425, 4250]
+    assert list(lines[1]["timing_ms"]) == ["capture", "detect", "state", "policy", "command", "total", "cpu"]
+
+
+def test_a_line_from_an_older_daemon_reads_with_its_missing_fields_none(tmp_path):
+    writer = FieldLogWriter.create(tmp_path, {"track": {}})
+    writer.close({"stop_reason": "x"})
+    line = json.loads(json.dumps(dataclasses.asdict(cycle_record())))
+    del line["frame_error"], line["safety"]["pressed"], line["timing_ms"]["cpu"]
+    line["retired"] = 1  # a key this reader does not know
+    header, footer = writer.path.read_text().splitlines()
+    writer.path.write_text("\n".join([header, json.dumps({"type": "cycle", **line}), footer]) + "\n")
+    (cycle,) = read_log(writer.path).cycles
+    assert cycle.frame_error is None and cycle.safety.pressed is None and cycle.timing_ms.cpu is None
+    assert cycle.safety.highest_seen == 9 and cycle.pair.index == 3 and cycle.detections[0] == (5, -0.4, 1.5)
 
 
 def test_every_line_is_on_disk_before_close(tmp_path):
     writer = FieldLogWriter.create(tmp_path, {"track": {}})
-    writer.cycle({"i": 1})
+    writer.cycle(cycle_record(1))
     log = read_log(writer.path)  # another reader, while the writer is still open
     assert len(log.cycles) == 1 and log.footer is None
     assert any("no footer" in w for w in log.warnings)
@@ -40,18 +99,18 @@ def test_every_line_is_on_disk_before_close(tmp_path):
 
 def test_truncated_last_line_is_dropped_and_reported(tmp_path):
     writer = FieldLogWriter.create(tmp_path, {"track": {}})
-    writer.cycle({"i": 1})
-    writer.cycle({"i": 2, "detections": [[3, 0.5, 2.0]]})
+    writer.cycle(cycle_record(1))
+    writer.cycle(cycle_record(2))
     text = writer.path.read_text()
     writer.path.write_text(text[:-9])  # cut inside the last line
     log = read_log(writer.path)
-    assert [c["i"] for c in log.cycles] == [1]
+    assert [c.i for c in log.cycles] == [1]
     assert log.truncated and any("truncated" in w for w in log.warnings)
 
 
 def test_damage_before_the_last_line_is_an_error(tmp_path):
     writer = FieldLogWriter.create(tmp_path, {"track": {}})
-    writer.cycle({"i": 1})
+    writer.cycle(cycle_record(1))
     writer.close({"stop_reason": "x"})
     lines = writer.path.read_text().splitlines()
     lines[1] = lines[1][:5]

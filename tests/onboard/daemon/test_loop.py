@@ -50,19 +50,19 @@ def test_watchdog_stops_on_exactly_the_tenth_cycle_without_a_pair(
     result = rig.run()
     assert result.stop_reasons == ["no_pair"] and result.runs == 1
     (log,) = rig.logs()
-    stop = [c for c in log.cycles if c["safety"]["stop"]]
-    assert len(stop) == 1 and stop[0]["n"] == 3 + C.PAIR_WATCHDOG_STEPS
-    assert stop[0]["safety"]["no_pair"] == C.PAIR_WATCHDOG_STEPS
-    assert all(c["safety"]["move"] for c in log.cycles[:-1]) and not log.cycles[-1]["safety"]["move"]
+    stop = [c for c in log.cycles if c.safety.stop]
+    assert len(stop) == 1 and stop[0].n == 3 + C.PAIR_WATCHDOG_STEPS
+    assert stop[0].safety.no_pair == C.PAIR_WATCHDOG_STEPS
+    assert all(c.safety.move for c in log.cycles[:-1]) and not log.cycles[-1].safety.move
     assert log.cycles[-1] is stop[0]  # the run's log ends with the stop cycle, then the footer
-    k_stop = stop[0]["n"] - 1  # cycle index k of the stop
+    k_stop = stop[0].n - 1  # cycle index k of the stop
     assert all(moving(rig.base[k]) for k in range(1, k_stop + 1))  # moving up to the stop cycle
     assert rig.base[k_stop + 1] == (0, 0)  # zero sent within the stop cycle
     assert all(rig.base[k] == (0, 0) for k in range(k_stop + 1, 30))  # and held
-    assert log.footer["stop_reason"] == "no_pair" and log.footer["cycles"] == stop[0]["n"]
+    assert log.footer["stop_reason"] == "no_pair" and log.footer["cycles"] == stop[0].n
     assert log.footer["highest_pair"] == 3 and log.footer["progress"] == pytest.approx(3 / 15)
-    feedback = [c["kobuki"] for c in log.cycles if c["kobuki"]]
-    assert feedback and all(abs(f["age_s"]) < 60 for f in feedback)  # ages on one clock base
+    feedback = [c.kobuki for c in log.cycles if c.kobuki]
+    assert feedback and all(abs(f.age_s) < 60 for f in feedback)  # ages on one clock base
 
 
 def _fault(name, rig):
@@ -117,12 +117,12 @@ def test_each_stop_reason_zeroes_the_base_in_its_cycle_and_holds(
     result = rig.run(max_cycles=8)
     assert result.stop_reasons == [reason]
     (log,) = rig.logs()
-    assert [c["safety"]["stop"] for c in log.cycles] == [None, None, None, reason]
+    assert [c.safety.stop for c in log.cycles] == [None, None, None, reason]
     assert log.footer["stop_reason"] == reason
     assert moving(rig.base[3])
     if reason == "frame_size":  # the detector's FrameSizeError became this stop, not an exception
         assert "848x480" in log.footer["stop_detail"] and "640x480" in log.footer["stop_detail"]
-        assert log.cycles[-1]["frame_error"] == log.footer["stop_detail"]
+        assert log.cycles[-1].frame_error == log.footer["stop_detail"]
     if reason != "link_lost":  # a silent base still obeys: it got the zero, but the hand-over cannot tell
         assert all(rig.base[k] == (0, 0) for k in range(4, 8))
 
@@ -161,7 +161,7 @@ def test_b0_arms_and_each_run_gets_its_own_log(tmp_path, scenes, detector, emula
     assert moving(rig.base[3]) and rig.base[8] == (0, 0) and moving(rig.base[13])
     assert result.stop_reasons == ["finish", "max_cycles"] and result.runs == 2
     first, second = rig.logs()
-    assert first.cycles[0]["n"] == 3 and first.footer["finished"] and first.footer["progress"] == 1.0
+    assert first.cycles[0].n == 3 and first.footer["finished"] and first.footer["progress"] == 1.0
     assert second.header["run_index"] == 2 and second.footer["stop_reason"] == "max_cycles"
 
 
@@ -177,10 +177,10 @@ def test_presses_shorter_than_a_cycle_arm_and_disarm(tmp_path, scenes, detector,
     assert result.runs == 1 and result.stop_reasons == ["disarmed"]
     (log,) = rig.logs()
     first, last = log.cycles[0], log.cycles[-1]
-    assert first["n"] == 3 and first["safety"]["pressed"] == 0x01 and not first["kobuki"]["buttons"]
-    assert last["n"] == 7 and last["safety"]["pressed"] == 0x02 and not last["kobuki"]["buttons"]
-    assert last["safety"]["stop"] == "disarmed" and log.footer["stop_detail"] == "button B1"
-    assert all(c["safety"]["pressed"] == 0 for c in log.cycles[1:-1])
+    assert first.n == 3 and first.safety.pressed == 0x01 and not first.kobuki.buttons
+    assert last.n == 7 and last.safety.pressed == 0x02 and not last.kobuki.buttons
+    assert last.safety.stop == "disarmed" and log.footer["stop_detail"] == "button B1"
+    assert all(c.safety.pressed == 0 for c in log.cycles[1:-1])
 
 
 def test_deployment_speed_scales_v_and_w_and_warns(tmp_path, scenes, detector, emulator, driver):
@@ -200,12 +200,12 @@ def test_deployment_speed_scales_v_and_w_and_warns(tmp_path, scenes, detector, e
     (log,) = rig.logs()
     last = log.cycles[-1]
     v = C.LINEAR_SPEED_UNITS_S * C.UNIT_LENGTH_M * 0.5
-    assert last["v"] == pytest.approx(v) and last["w"] == pytest.approx(0.5 * last["w_policy"])
-    assert last["w_policy"] != 0.0
+    assert last.v == pytest.approx(v) and last.w == pytest.approx(0.5 * last.w_policy)
+    assert last.w_policy != 0.0
     second = log.cycles[1]  # its command is what the base had when cycle 2 began
-    assert rig.base[2] == tuple(second["command"])
-    expected = velocity_to_speed_radius(v, 0.5 * second["w_policy"])
-    assert second["command"] == pytest.approx(expected, abs=1)  # the log rounds w to 1e-6
+    assert rig.base[2] == second.command
+    expected = velocity_to_speed_radius(v, 0.5 * second.w_policy)
+    assert second.command == pytest.approx(expected, abs=1)  # the log rounds w to 1e-6
     assert any("differs from the training speed" in w for w in log.header["warnings"])
     assert log.header["deployment"]["linear_speed_m_s"] == pytest.approx(v)
 
@@ -219,7 +219,7 @@ def test_a_cycle_late_by_more_than_a_period_skips_ahead_and_counts_the_miss(
     assert result.deadline_misses == 1 and result.stop_reasons == ["max_cycles"]
     (log,) = rig.logs()
     assert log.footer["deadline_misses"] == 1
-    times = [c["t"] for c in log.cycles]
+    times = [c.t for c in log.cycles]
     assert times == pytest.approx([0.0, 0.2, 0.4, 0.6, 1.0, 1.2, 1.4, 1.6])  # slot 0.8 skipped
 
 

@@ -71,7 +71,7 @@ def test_a_signal_zeroes_the_base_writes_the_footer_and_exits_0(setup, emulator,
     (path,) = find_logs([log_dir])
     log = read_log(path)
     assert log.footer["stop_reason"] == "shutdown" and len(log.cycles) >= 3
-    assert all(c["safety"]["move"] for c in log.cycles)
+    assert all(c.safety.move for c in log.cycles)
     assert wait_for(lambda: emulator.commanded == (0, 0))
     assert "stops: shutdown" in err
 
@@ -91,7 +91,7 @@ def test_a_killed_daemon_leaves_a_readable_log(setup, emulator):
     assert log.footer is None and len(log.cycles) >= 3
     assert log.header["track"] == {"label": "straight", "start": "C", "pairs": 15, "spec": None}
     assert any("no footer" in w for w in log.warnings)
-    assert [c["i"] for c in log.cycles] == list(range(1, len(log.cycles) + 1))
+    assert [c.i for c in log.cycles] == list(range(1, len(log.cycles) + 1))
 
 
 def bad_policy_file(tmp_path):

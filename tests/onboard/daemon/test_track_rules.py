@@ -8,7 +8,7 @@ from daemon_rig import Rig
 
 from onboard.camera.intrinsics import D435_640X480
 from onboard.config import load_config
-from onboard.daemon.loop import highest_pair_in_view
+from onboard.daemon.runs import highest_pair_in_view
 from onboard.perception.detect import Detection, FrameSizeError, build_detector
 
 OVAL = {"run.track": "oval-acw", "run.pairs": 90, "run.track_spec": "oval-acw"}
@@ -28,14 +28,14 @@ def test_on_the_oval_the_finish_in_view_from_the_start_counts_only_at_the_end_of
     (log,) = rig.logs()
     start, end = log.cycles[:5], log.cycles[5]
     for cycle in start:  # id 0 detected, ignored: neither a stop nor in the state
-        finish = [d for d in cycle["detections"] if d[0] == 0]
-        assert finish and cycle["safety"]["move"] and cycle["safety"]["stop"] is None
-        assert not any(abs(z - finish[0][2]) < 1e-6 for z in cycle["state"][1::2])
-        assert cycle["safety"]["highest_seen"] < 87
+        finish = [d for d in cycle.detections if d[0] == 0]
+        assert finish and cycle.safety.move and cycle.safety.stop is None
+        assert not any(abs(z - finish[0][2]) < 1e-6 for z in cycle.state[1::2])
+        assert cycle.safety.highest_seen < 87
     assert all(moving[0] != 0 for moving in (rig.base[k] for k in range(1, 6)))
     # the next lap's pair 1 is the current pair by now: the pairs in view decide, not the current pair
-    assert end["pair"]["index"] == 1 and end["safety"]["highest_seen"] == 90
-    assert end["safety"]["stop"] == "finish" and not end["safety"]["move"]
+    assert end.pair.index == 1 and end.safety.highest_seen == 90
+    assert end.safety.stop == "finish" and not end.safety.move
     assert log.footer["finished"] and log.footer["stop_detail"] == "finish marker seen after pair 90 of 90"
     assert all(rig.base[k] == (0, 0) for k in range(6, 12))
 

@@ -1,0 +1,132 @@
+"""A run and how far it gets: the marker-pair rules, the run's field log, its header and footer.
+
+A run is one arming of the robot, from the cycle it is armed to the cycle it stops, logged in a field
+log of its own (onboard/daemon/fieldlog.py). Pair k of a track is its markers (2k-1, 2k): odd ids line
+the left edge, even ids the right, and id 0 is the finish marker. A run's progress is the highest pair
+reached over the track's pairs (1 for a finished run).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import os
+import socket
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from onboard import contract as C
+from onboard.config import DaemonConfig
+from onboard.daemon.fieldlog import CycleRecord, FieldLogWriter
+from onboard.daemon.speeds import DeploymentSpeeds
+
+
+def pair_index(left_id: int, right_id: int) -> int:
+    """The track pair a (left odd, right even) id pair belongs to; pair k is ids (2k-1, 2k)."""
+    return min((left_id + 1) // 2, right_id // 2)
+
+
+def highest_pair_in_view(detections, pairs: int | None = None) -> int:
+    """The highest pair k with both markers (ids 2k-1, 2k) detected, k <= ``pairs`` when known; else 0.
+
+    The finish rule's input: both markers, and a pair of this track, so that one misread id (ArUco
+    misreads distant markers now and then, e.g. as id 762) cannot pass for the end of the track.
+    """
+    ids = {int(d.id) for d in detections}
+    complete = (right // 2 for right in ids if right > C.FINISH_ID and right % 2 == 0 and right - 1 in ids)
+    return max((k for k in complete if pairs is None or k <= pairs), default=0)
+
+
+@dataclass
+class Run:
+    """The run in progress: its field log, and what its footer reports."""
+
+    writer: FieldLogWriter
+    started_t: float  # daemon clock s
+    cycles: int = 0
+    moving_cycles: int = 0  # cycles the base was sent the policy's velocity
+    no_pair_cycles: int = 0
+    detections: int = 0  # markers detected, summed over the cycles
+    deadline_misses: int = 0
+    highest_pair: int = 0  # highest current pair index of any cycle
+    max_latency_ms: float = 0.0  # the slowest frame-to-command time
+
+    @classmethod
+    def start(cls, log_dir: str | Path, header: dict[str, Any], config: DaemonConfig, t: float) -> Run:
+        """A run armed at clock time ``t``: its log, named after the track and start, header written."""
+        label = f"{config.run.track}-{config.run.start or 'X'}"
+        return cls(FieldLogWriter.create(log_dir, header, label=label, fsync=config.log.fsync), started_t=t)
+
+    def record(self, cycle: CycleRecord) -> None:
+        """Count the cycle and write its line (``cycle.i`` is this run's next number)."""
+        self.cycles += 1
+        self.moving_cycles += cycle.safety.move
+        self.no_pair_cycles += cycle.pair is None
+        self.detections += len(cycle.detections)
+        self.max_latency_ms = max(self.max_latency_ms, cycle.timing_ms.total)
+        if cycle.pair is not None:
+            self.highest_pair = max(self.highest_pair, cycle.pair.index)
+        self.writer.cycle(cycle)
+
+    def close(self, reason: str, detail: str | None, *, pairs: int | None, now_s: float) -> None:
+        """Write the footer: how the run ended and how far it got on a track of ``pairs`` pairs."""
+        finished = reason == "finish"
+        progress = 1.0 if finished else (self.highest_pair / pairs if pairs else None)
+        footer: dict[str, Any] = {
+            "stop_reason": reason,
+            "stop_detail": detail,
+            "finished": finished,
+            "highest_pair": self.highest_pair,
+            "pairs": pairs,
+            "progress": progress,
+            "cycles": self.cycles,
+            "moving_cycles": self.moving_cycles,
+            "no_pair_cycles": self.no_pair_cycles,
+            "detections": self.detections,
+            "deadline_misses": self.deadline_misses,
+            "max_latency_ms": self.max_latency_ms,
+            "duration_s": now_s - self.started_t,
+            "ended_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        }
+        self.writer.close(footer)
+
+
+def run_header(
+    config: DaemonConfig,
+    policy,
+    speeds: DeploymentSpeeds,
+    *,
+    period_s: float,
+    run_index: int,
+    warnings: list[str],
+) -> dict[str, Any]:
+    """A run's log header: the software, the host, the track, the policy and its file, the speeds."""
+    contract = policy.contract
+    policy_path = getattr(policy, "path", None)
+    policy_record = {
+        "source": config.policy.path,
+        "contract": {k: v for k, v in dataclasses.asdict(contract).items() if k != "metadata"},
+        "metadata": dict(contract.metadata),
+    }
+    if policy_path is not None and Path(policy_path).is_file():
+        policy_record["sha256"] = hashlib.sha256(Path(policy_path).read_bytes()).hexdigest()
+    return {
+        "started_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        "software": {"name": "aruco-racer", "version": C.software_version()},
+        "host": socket.gethostname(),
+        "pid": os.getpid(),
+        "run_index": run_index,
+        "period_s": period_s,
+        "track": {
+            "label": config.run.track,
+            "start": config.run.start,
+            "pairs": config.run.pairs,
+            "spec": config.run.track_spec,
+        },
+        "policy": policy_record,
+        "deployment": dataclasses.asdict(speeds),
+        "config": config.to_dict(),
+        "warnings": warnings,
+    }

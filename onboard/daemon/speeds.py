@@ -1,0 +1,50 @@
+"""The speeds the robot drives at: the policy's training speed on this track, times a deployment scale.
+
+The policy was trained at ``linear_speed_units_s`` with angular velocities in rad/s. On a track whose
+unit is ``unit_length_m`` metres that speed is ``linear_speed_units_s * unit_length_m`` m/s; a
+deployment ``speed_scale`` (the paper had to slow the real robot for motion blur) multiplies both v and
+w, so the curvature w / v and hence the driven path stay those of the policy.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from onboard.config import DriveConfig
+from onboard.contract import PolicyContract
+
+
+@dataclass(frozen=True)
+class DeploymentSpeeds:
+    """The speeds the robot drives at, from the policy's contract and the [drive] configuration."""
+
+    unit_length_m: float  # one track unit on this track
+    training_speed_m_s: float  # the training speed on this track: contract units/s x unit length
+    scale: float  # deployment / training; w is scaled alike
+    linear_speed_m_s: float  # what the base is sent
+
+    @classmethod
+    def from_contract(cls, contract: PolicyContract, drive: DriveConfig) -> DeploymentSpeeds:
+        unit = drive.unit_length_m or contract.unit_length_m
+        training = contract.linear_speed_units_s * unit
+        scale = drive.linear_speed_m_s / training if drive.linear_speed_m_s else drive.speed_scale
+        return cls(unit, training, scale, training * scale)
+
+    def warnings(self, contract: PolicyContract) -> list[str]:
+        """One line per way the deployment differs from training: another speed, another track unit."""
+        notes = []
+        step_units = contract.linear_speed_units_s / contract.control_rate_hz
+        if not math.isclose(self.scale, 1.0, rel_tol=1e-9):
+            notes.append(
+                f"deployment speed {self.linear_speed_m_s:.3f} m/s differs from the training speed "
+                f"{self.training_speed_m_s:.3f} m/s (scale {self.scale:.3f}; w scaled alike, so the path "
+                f"is kept but the policy sees {self.scale * step_units:.3f} units per step instead of "
+                f"{step_units:.3f})"
+            )
+        if not math.isclose(self.unit_length_m, contract.unit_length_m, rel_tol=1e-9):
+            notes.append(
+                f"track unit {self.unit_length_m:.3f} m differs from the policy's "
+                f"{contract.unit_length_m:.3f} m"
+            )
+        return notes
