@@ -9,8 +9,8 @@ pair the daemon steered by) and from the true pose (pair midpoints passed, the s
 from __future__ import annotations
 
 from offline.sil.session import SilResult
+from offline.tools.report import ALL
 
-ALL = "all"
 COMPARISON_HEADER = ["Track", "Runs", "SIL Finish %", "Sim Finish %", "Gap (points)",
                      "SIL AVG Distance % (log)", "SIL AVG Distance % (true pose)", "Sim AVG Distance %"]
 
@@ -19,15 +19,15 @@ def compare_with_simulator(policy: str, results: list[SilResult], *, noise: bool
                            max_cycles: int | None) -> list[dict]:
     """The episodes of ``results`` (SIL runs, in their order) again in the simulator, with ``policy``
     (an ONNX file or ``pursuit``), the batch seeded with ``seed``: a row per track spec, then the total."""
-    from offline.learning.evaluate import Condition, Episode, run_batch, summarise
+    from offline.learning import evaluate
     from onboard.control.policy import load_policy
 
-    episodes = [Episode(r.spec, r.start, {"track": r.spec}) for r in results]
-    sim = run_batch(load_policy(policy), episodes, noise=noise, condition=Condition(camera), seed=seed,
-                    max_steps=max_cycles or 2000)
+    episodes = [evaluate.Episode(r.spec, r.start, {"track": r.spec}) for r in results]
+    sim = evaluate.run_batch(load_policy(policy), episodes, noise=noise, condition=evaluate.Condition(camera),
+                             seed=seed, max_steps=max_cycles or 2000)
     rows = []
     for track in [*dict.fromkeys(r.spec for r in results), ALL]:
-        theirs = summarise([r for r in sim if track == ALL or r["track"] == track])
+        theirs = evaluate.summarise([r for r in sim if track == ALL or r["track"] == track])
         ours = [r for r in results if track == ALL or r.spec == track]
         rows.append({
             "track": track, "runs": theirs["episodes"],
@@ -46,10 +46,10 @@ def _pct_of(total: float, count: int) -> float:
 
 def _logged_distance_pct(results: list[SilResult]) -> float | None:
     """Mean progress of the runs as `racer report` reads it from their field logs, %."""
-    from offline.tools import report
+    from offline.tools.report import summarise
     from onboard.daemon.fieldlog import read_log
 
-    logged = [report.summarise(read_log(r.log_path)) for r in results if r.log_path]
+    logged = [summarise(read_log(r.log_path)) for r in results if r.log_path]
     progress = [r.progress for r in logged if r.progress is not None]
     return _pct_of(sum(progress), len(progress)) if progress else None
 
