@@ -10,13 +10,13 @@ import time
 import numpy as np
 import torch
 
-from offline.learning.agents import AGENT_CLASSES, PRESETS_BY_ALGO
+from offline.learning.agents import ALGORITHMS
 from onboard import contract as C
 
 
 def bench(algo: str, preset: str, seconds: float = 3.0) -> float:
-    config = PRESETS_BY_ALGO[algo][preset]
-    agent = AGENT_CLASSES[algo](config, seed=0)
+    config = ALGORITHMS[algo].presets[preset]
+    agent = ALGORITHMS[algo].agent_class(config, seed=0)
     rng = np.random.default_rng(0)
     n = 4096
     obs = rng.uniform(-2, 2, (n, C.OBS_SIZE)).astype(np.float32)
@@ -35,5 +35,5 @@ if __name__ == "__main__":
     torch.set_num_threads(1)
     for algo in ("td3", "dqn"):
         for preset in ("fast", "paper"):
-            batch = PRESETS_BY_ALGO[algo][preset].batch_size
+            batch = ALGORITHMS[algo].presets[preset].batch_size
             print(f"{algo:4s} {preset:6s} batch {batch:4d}: {bench(algo, preset):8.0f} gradient steps/s")

@@ -6,8 +6,9 @@ import argparse
 
 import numpy as np
 
+from offline.learning.agents import ALGORITHMS
 from offline.learning.agents.common import VALIDATE_EVERY_EPISODES
-from offline.learning.train import ALGORITHMS, train
+from offline.learning.train import train
 
 
 def _positive_int(text: str) -> int:

@@ -1,9 +1,9 @@
 """`racer export CHECKPOINT --out POLICY.onnx`: a training checkpoint -> an ONNX policy with its contract.
 
-A checkpoint is the dict ``torch.save``'d by ``racer train`` (offline/learning/train.py):
+A checkpoint is the dict ``torch.save``'d by ``racer train`` (offline/learning/checkpoints.py):
 ``{"algo": "td3" | "dqn", "preset": str, "noise": bool, "seed": int, "episodes": int, "config": dict
 (the hyperparameter dataclass), "policy_state": state_dict of the exported module, ...}`` plus the
-training-internal state for resuming. ``offline.learning.agents.load_policy_module(path)`` turns it into
+training-internal state for resuming. ``offline.learning.checkpoints.load_policy_module(path)`` turns it into
 ``(module, metadata)``: the module maps the raw observation float32 [batch, 12] (any scaling inside)
 to the TD3 normalised action [batch, 1] in [-1, 1] or the DQN Q-values [batch, 2]. Optional metadata
 keys ``linear_speed_units_s``, ``control_rate_hz``, ``unit_length_m``, ``max_angular_velocity_rad_s``
@@ -20,12 +20,12 @@ from __future__ import annotations
 import os
 import tempfile
 import warnings
-from importlib import metadata as importlib_metadata
 from pathlib import Path
 
 import numpy as np
 
 from onboard import contract as C
+from onboard.contract import software_version
 from onboard.errors import ConfigError, RacerError
 
 # onnxruntime vs torch: max abs difference on outputs of magnitude <= 1 (TD3 actions). DQN Q-values reach
@@ -34,13 +34,6 @@ from onboard.errors import ConfigError, RacerError
 TOLERANCE = 1e-5
 CHECK_SAMPLES = 4096
 OPSET = 17
-
-
-def software_version() -> str:
-    try:
-        return importlib_metadata.version("aruco-racer")
-    except importlib_metadata.PackageNotFoundError:
-        return "unknown"
 
 
 def contract_from_metadata(meta: dict) -> tuple[C.PolicyContract, dict]:
@@ -87,80 +80,100 @@ def export_module(module, out: str | Path, contract: C.PolicyContract, training:
     """Write ``module`` as an ONNX policy at ``out`` and verify it; returns the path.
 
     Raises RacerError when the module has the wrong output shape, onnx.checker refuses the graph,
-    onnxruntime disagrees with torch, or the runtime refuses the file.
+    onnxruntime disagrees with torch, or the runtime refuses the file. The file is written under a
+    temporary name and takes its own name only once every check has passed.
     """
-    import onnx
-    import torch
-
-    from onboard.control.policy import Policy
-
     out = Path(out)
-    output_name = C.OUTPUT_NAMES[contract.algorithm]
-    width = 1 if contract.algorithm == "td3" else len(contract.angular_velocities_rad_s)
     module = module.eval()
     obs = random_observations(check_samples)
-    with torch.no_grad():
-        expected = module(torch.from_numpy(obs)).numpy()
-    if expected.shape != (check_samples, width):
-        raise RacerError(
-            f"the {contract.algorithm} module maps [batch, {C.OBS_SIZE}] to {list(expected.shape[1:])}, "
-            f"expected [{width}]"
-        )
-
+    expected = torch_outputs(module, obs, contract)
     out.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp_name = tempfile.mkstemp(prefix=out.name + ".", suffix=".tmp", dir=out.parent)
     os.close(fd)
     tmp = Path(tmp_name)
     try:
-        with warnings.catch_warnings():  # TorchScript exporter notices (dynamo would need onnxscript)
-            warnings.simplefilter("ignore", DeprecationWarning)
-            warnings.simplefilter("ignore", torch.jit.TracerWarning)  # constants: the comparison below checks
-            torch.onnx.export(
-                module, (torch.from_numpy(obs[:1]),), str(tmp),
-                input_names=[C.INPUT_NAME], output_names=[output_name],
-                dynamic_axes={C.INPUT_NAME: {0: "batch"}, output_name: {0: "batch"}},
-                opset_version=OPSET, dynamo=False,
-            )
-        model = onnx.load(str(tmp))
-        props = C.encode_contract(contract, **(training or {}))
-        del model.metadata_props[:]
-        for key, value in props.items():
-            model.metadata_props.add(key=key, value=value)
-        model.doc_string = f"aruco-racer {contract.algorithm} policy: input obs [batch, {C.OBS_SIZE}]"
-        try:
-            onnx.checker.check_model(model, full_check=True)
-        except onnx.checker.ValidationError as exc:
-            raise RacerError(f"onnx.checker refuses the exported graph: {str(exc).splitlines()[0]}") from None
-        onnx.save(model, str(tmp))
-
-        try:
-            policy = Policy(tmp)
-        except ConfigError as exc:
-            message = str(exc).replace(str(tmp), str(out))
-            raise RacerError(f"the runtime refuses the exported graph: {message}") from None
-        got = policy.outputs(obs).astype(np.float64)
-        want = expected.astype(np.float64)
-        diff = float(np.max(np.abs(got - want)))
-        allowed = TOLERANCE * max(1.0, float(np.max(np.abs(want))))
-        if not diff <= allowed:
-            raise RacerError(
-                f"onnxruntime and torch disagree: max abs difference {diff:.3g} > {allowed:.3g} "
-                f"on {check_samples} random observations"
-            )
-        if contract.algorithm == "dqn":
-            top2 = np.sort(want, axis=1)[:, -2:]
-            clear = top2[:, 1] - top2[:, 0] > 2 * allowed
-            if np.any(np.argmax(got, axis=1)[clear] != np.argmax(want, axis=1)[clear]):
-                raise RacerError("onnxruntime and torch choose different DQN actions")
+        write_onnx(module, tmp, obs[:1], contract, training or {})
+        check_runtime(tmp, out, obs, expected, contract)
         os.replace(tmp, out)
     finally:
         tmp.unlink(missing_ok=True)
     return out
 
 
+def torch_outputs(module, obs: np.ndarray, contract: C.PolicyContract) -> np.ndarray:
+    """The module's outputs on `obs`; RacerError unless there is one per row of the contract's width."""
+    import torch
+
+    width = 1 if contract.algorithm == "td3" else len(contract.angular_velocities_rad_s)
+    with torch.no_grad():
+        expected = module(torch.from_numpy(obs)).numpy()
+    if expected.shape != (len(obs), width):
+        raise RacerError(
+            f"the {contract.algorithm} module maps [batch, {C.OBS_SIZE}] to {list(expected.shape[1:])}, "
+            f"expected [{width}]"
+        )
+    return expected
+
+
+def write_onnx(module, path: Path, example_obs: np.ndarray, contract: C.PolicyContract,
+               training: dict) -> None:
+    """The ONNX graph of `module` (dynamic batch) at `path`, the contract and `training` in its
+    metadata_props; RacerError when onnx.checker refuses it."""
+    import onnx
+    import torch
+
+    output_name = C.OUTPUT_NAMES[contract.algorithm]
+    with warnings.catch_warnings():  # TorchScript exporter notices (dynamo would need onnxscript)
+        warnings.simplefilter("ignore", DeprecationWarning)
+        warnings.simplefilter("ignore", torch.jit.TracerWarning)  # constants: check_runtime compares
+        torch.onnx.export(
+            module, (torch.from_numpy(example_obs),), str(path),
+            input_names=[C.INPUT_NAME], output_names=[output_name],
+            dynamic_axes={C.INPUT_NAME: {0: "batch"}, output_name: {0: "batch"}},
+            opset_version=OPSET, dynamo=False,
+        )
+    model = onnx.load(str(path))
+    del model.metadata_props[:]
+    for key, value in C.encode_contract(contract, **training).items():
+        model.metadata_props.add(key=key, value=value)
+    model.doc_string = f"aruco-racer {contract.algorithm} policy: input obs [batch, {C.OBS_SIZE}]"
+    try:
+        onnx.checker.check_model(model, full_check=True)
+    except onnx.checker.ValidationError as exc:
+        raise RacerError(f"onnx.checker refuses the exported graph: {str(exc).splitlines()[0]}") from None
+    onnx.save(model, str(path))
+
+
+def check_runtime(path: Path, out: Path, obs: np.ndarray, expected: np.ndarray,
+                  contract: C.PolicyContract) -> None:
+    """Load the file at `path` through onboard.control.policy, as the robot will, and compare its outputs
+    with torch's `expected` (for DQN also the chosen actions); errors name the file `out`."""
+    from onboard.control.policy import Policy
+
+    try:
+        policy = Policy(path)
+    except ConfigError as exc:
+        message = str(exc).replace(str(path), str(out))
+        raise RacerError(f"the runtime refuses the exported graph: {message}") from None
+    got = policy.outputs(obs).astype(np.float64)
+    want = expected.astype(np.float64)
+    diff = float(np.max(np.abs(got - want)))
+    allowed = TOLERANCE * max(1.0, float(np.max(np.abs(want))))
+    if not diff <= allowed:
+        raise RacerError(
+            f"onnxruntime and torch disagree: max abs difference {diff:.3g} > {allowed:.3g} "
+            f"on {len(obs)} random observations"
+        )
+    if contract.algorithm == "dqn":
+        top2 = np.sort(want, axis=1)[:, -2:]
+        clear = top2[:, 1] - top2[:, 0] > 2 * allowed  # actions whose choice float error cannot flip
+        if np.any(np.argmax(got, axis=1)[clear] != np.argmax(want, axis=1)[clear]):
+            raise RacerError("onnxruntime and torch choose different DQN actions")
+
+
 def export_checkpoint(checkpoint: str | Path, out: str | Path) -> Path:
     """``racer export``: load the checkpoint's policy module and export it with its contract."""
-    from offline.learning.agents import load_policy_module
+    from offline.learning.checkpoints import load_policy_module
 
     checkpoint = Path(checkpoint)
     if checkpoint.is_dir():  # a training directory: its latest checkpoint

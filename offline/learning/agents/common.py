@@ -1,4 +1,5 @@
-"""What DQN and TD3 share: the run settings, observation scaling, mirror symmetry and the replay buffer.
+"""What every agent shares: the training settings, the Agent base class, the Algorithm record of the
+registry, observation scaling, mirror symmetry, the replay buffer and the gradient step.
 
 Mirror symmetry: the track seen in a mirror is another valid track. Mirroring negates every marker's
 lateral x (z and the ascending-z order stay), swaps the roles of left and right markers, negates the
@@ -8,6 +9,8 @@ true as the original; the agents use this to remove any left/right bias.
 
 from __future__ import annotations
 
+import abc
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -20,8 +23,9 @@ VALIDATE_EVERY_EPISODES = 250  # the fast presets' validation interval (and `rac
 
 
 @dataclass
-class RunConfig:
-    """Settings of a training run that both algorithms share (the simulator and the training loop)."""
+class TrainingSettings:
+    """The settings of a training run that every algorithm shares (the simulator and the training loop);
+    each algorithm's config dataclass extends it with its own hyperparameters."""
 
     episodes: int = 5000  # completed episodes over all environments
     num_envs: int = 1  # robots simulated in one batch
@@ -30,7 +34,7 @@ class RunConfig:
     max_steps: int = C.MAX_EPISODE_STEPS  # truncation of one episode, steps
     # Training tracks. "paper": every robot drives two random segments per episode (the paper).
     # "randomised": robots are split into groups with other radii, angles, widths, cameras, detection
-    # noise and dropout (see offline/learning/train.py, make_training_sims).
+    # noise and dropout (see offline/learning/training_tracks.py).
     tracks: str = "paper"
     camera: str = "paper"  # camera preset of the "paper" track set-up
     obs_scaling: bool = False  # scale the raw observation inside the network (the export keeps raw obs)
@@ -42,7 +46,7 @@ class RunConfig:
     centre_penalty: float = 0.0
     bootstrap_on_finish: bool = False  # seeing the finish ends the episode but is not a terminal state
     gradient_steps_per_transition: float = 10.0  # gradient steps per collected environment transition
-    # Every this many episodes the greedy policy drives the validation tracks (offline/learning/train.py
+    # Every this many episodes the greedy policy drives the validation tracks (offline/learning/validation.py
     # VALIDATION_GROUPS); the exported policy is the one with the best finish rate so far. 0: the last.
     validate_every: int = 0
     batch_size: int = 64
@@ -96,17 +100,6 @@ def mirror_obs(obs):
     if isinstance(obs, torch.Tensor):
         return obs * torch.as_tensor(_MIRROR, device=obs.device)
     return obs * _MIRROR
-
-
-def mirror_random_half(batch: dict[str, torch.Tensor], rng: np.random.Generator) -> torch.Tensor:
-    """Mirror obs and next_obs of a random half of a sampled batch in place; returns the (B,) mask.
-
-    The caller mirrors the actions of the masked rows (their meaning depends on the algorithm).
-    """
-    flip = torch.from_numpy(rng.random(len(batch["obs"])) < 0.5)
-    for key in ("obs", "next_obs"):
-        batch[key] = torch.where(flip.unsqueeze(1), mirror_obs(batch[key]), batch[key])
-    return flip
 
 
 def mlp(sizes: list[int], activation=nn.ReLU) -> nn.Sequential:
@@ -175,3 +168,105 @@ def soft_update(target: nn.Module, source: nn.Module, tau: float) -> None:
     """target <- tau * source + (1 - tau) * target, parameter by parameter."""
     with torch.no_grad():
         torch._foreach_lerp_(list(target.parameters()), list(source.parameters()), tau)
+
+
+def gradient_step(optimizer: torch.optim.Optimizer, loss: torch.Tensor, parameters, clip_norm: float) -> None:
+    """Backpropagate `loss` and step `optimizer`, the gradient norm of `parameters` clipped at clip_norm
+    first (0: no clipping)."""
+    optimizer.zero_grad()
+    loss.backward()
+    if clip_norm > 0:
+        nn.utils.clip_grad_norm_(parameters, clip_norm)
+    optimizer.step()
+
+
+class Agent(abc.ABC):
+    """What the training loop asks of an agent, and the scaffolding every agent shares.
+
+    The loop calls act (exploring), observe (every batch of transitions), learning (whether gradient
+    steps are due yet) and update (one gradient step); a checkpoint stores policy.state_dict() (the
+    exported module) and state_dict() (all that a resume needs). A subclass builds its networks and
+    optimisers after this __init__, names them in `state_names`, and states its actions' shape in the
+    replay buffer and their mirror image.
+    """
+
+    state_names: tuple[str, ...]  # the networks and optimisers saved for resuming
+    action_shape: tuple[int, ...]  # one action in the replay buffer: () an index, (1,) a number
+    action_dtype: type
+
+    def __init__(self, config: TrainingSettings, seed: int = 0):
+        self.config = config
+        self.seed = seed
+        self.gradient_steps = 0
+        self.transitions = 0  # collected, over the whole run
+        torch.manual_seed(seed)  # the networks' initial weights
+        self.rng = np.random.default_rng(seed)  # exploration, replay sampling and mirroring
+        self.buffer = ReplayBuffer(config.buffer_size, self.action_shape, self.action_dtype, self.rng)
+
+    @property
+    @abc.abstractmethod
+    def policy(self) -> nn.Module:
+        """The module that is exported to ONNX."""
+
+    @abc.abstractmethod
+    def act(self, obs: np.ndarray, *, explore: bool, episodes_done: int = 0) -> np.ndarray:
+        """Actions (N,) for observations (N, 12); exploring while training, the plain policy otherwise."""
+
+    @abc.abstractmethod
+    def learning(self, episodes_done: int) -> bool:
+        """Whether gradient steps (and validation) are due after `episodes_done` episodes."""
+
+    @abc.abstractmethod
+    def update(self) -> dict[str, float]:
+        """One gradient step; returns its losses and values for logging."""
+
+    @staticmethod
+    @abc.abstractmethod
+    def mirror_actions(actions: torch.Tensor) -> torch.Tensor:
+        """The actions of the mirrored track (a batch as the replay buffer samples it)."""
+
+    def observe(self, obs, actions, rewards, next_obs, terminals) -> None:
+        """Store N transitions (arrays with a leading N axis; terminals 1: no bootstrapping from next_obs)."""
+        self.buffer.add(obs, np.asarray(actions).reshape(len(obs), *self.action_shape), rewards, next_obs,
+                        terminals)
+        self.transitions += len(obs)
+
+    def sample(self) -> dict[str, torch.Tensor]:
+        """A batch from the replay buffer; with mirror_augment a random half of it mirrored."""
+        batch = self.buffer.sample(self.config.batch_size)
+        if self.config.mirror_augment:
+            flip = torch.from_numpy(self.rng.random(len(batch["obs"])) < 0.5)
+            for key in ("obs", "next_obs"):
+                batch[key] = torch.where(flip.unsqueeze(1), mirror_obs(batch[key]), batch[key])
+            actions = batch["actions"]
+            batch["actions"] = torch.where(flip.view(-1, *self.action_shape), self.mirror_actions(actions),
+                                           actions)
+        return batch
+
+    def state_dict(self) -> dict:
+        """The networks and optimisers of state_names, the counters and the random generator's state."""
+        return {
+            **{name: getattr(self, name).state_dict() for name in self.state_names},
+            "gradient_steps": self.gradient_steps,
+            "transitions": self.transitions,
+            "numpy_rng": self.rng.bit_generator.state,
+        }
+
+    def load_state_dict(self, state: dict) -> None:
+        for name in self.state_names:
+            getattr(self, name).load_state_dict(state[name])
+        self.gradient_steps = int(state["gradient_steps"])
+        self.transitions = int(state["transitions"])
+        self.rng.bit_generator.state = state["numpy_rng"]
+
+
+@dataclass(frozen=True)
+class Algorithm:
+    """One learning algorithm as the training loop, the checkpoints and `racer train` see it."""
+
+    name: str  # "td3" | "dqn", the checkpoint's and the policy file's algorithm
+    config_class: type[TrainingSettings]  # the hyperparameter dataclass
+    agent_class: type[Agent]
+    presets: dict[str, TrainingSettings]  # "paper", "fast"
+    build_policy: Callable[[TrainingSettings], nn.Module]  # the exported module of a config
+    angular_velocity: Callable[[np.ndarray], np.ndarray]  # actions (N,) -> rad/s, the contract's mapping

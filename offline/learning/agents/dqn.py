@@ -2,8 +2,9 @@
 
 Read top to bottom: the hyperparameters and their two presets, the Q-network (the module that is
 exported to ONNX: raw observation (batch, 12) -> q_values (batch, 2); action index 0 turns left, 1
-right, as DQN_ANGULAR_VELOCITIES in onboard/contract.py), then the agent: epsilon-greedy acting, one
-gradient step, and its state for resuming.
+right, as DQN_ANGULAR_VELOCITIES in onboard/contract.py), then the agent: epsilon-greedy acting and
+one gradient step (the replay buffer, mirroring and the resume state are common.py's Agent), and last
+the algorithm's record in the registry.
 
 The paper's original code bootstrapped from the online network itself; here the target always comes
 from a separate target network, copied from the online one every `target_update_interval` steps.
@@ -12,7 +13,7 @@ from a separate target network, copied from the online one every `target_update_
 from __future__ import annotations
 
 import copy
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import torch
@@ -21,11 +22,12 @@ from torch import nn
 
 from offline.learning.agents.common import (
     FAST_RUN_SETTINGS,
+    Agent,
+    Algorithm,
     ObservationScaler,
-    ReplayBuffer,
-    RunConfig,
+    TrainingSettings,
+    gradient_step,
     mirror_obs,
-    mirror_random_half,
     mlp,
 )
 from onboard import contract as C
@@ -35,7 +37,7 @@ _SWAP_ACTIONS = [1, 0]  # the mirror image of "left" is "right"
 
 
 @dataclass
-class DQNConfig(RunConfig):
+class DQNConfig(TrainingSettings):
     """The paper preset's values are the defaults (the paper and its original code)."""
 
     hidden: tuple[int, ...] = (1024, 512)
@@ -94,26 +96,17 @@ def build_policy(config: DQNConfig) -> QNetwork:
     return QNetwork(tuple(config.hidden), config.obs_scaling, config.mirror_symmetric)
 
 
-angular_velocity = C.dqn_angular_velocity  # action indices (N,) -> rad/s, the contract's mapping
-
-
 # --- the agent ----------------------------------------------------------------------------------------
-@dataclass
-class DQNAgent:
-    config: DQNConfig
-    seed: int = 0
-    gradient_steps: int = 0
-    transitions: int = 0
-    rng: np.random.Generator = field(init=False)
+class DQNAgent(Agent):
+    state_names = ("q_network", "target_network", "optimizer")
+    action_shape = ()  # an action index
+    action_dtype = np.int64
 
-    def __post_init__(self):
-        cfg = self.config
-        torch.manual_seed(self.seed)
-        self.rng = np.random.default_rng(self.seed)
-        self.q_network = build_policy(cfg)
+    def __init__(self, config: DQNConfig, seed: int = 0):
+        super().__init__(config, seed)
+        self.q_network = build_policy(config)
         self.target_network = copy.deepcopy(self.q_network)
-        self.optimizer = torch.optim.Adam(self.q_network.parameters(), lr=cfg.lr)
-        self.buffer = ReplayBuffer(cfg.buffer_size, (), np.int64, self.rng)
+        self.optimizer = torch.optim.Adam(self.q_network.parameters(), lr=config.lr)
 
     @property
     def policy(self) -> QNetwork:
@@ -136,21 +129,14 @@ class DQNAgent:
         random = self.rng.integers(0, NUM_ACTIONS, size=len(obs))
         return np.where(self.rng.random(len(obs)) < self.epsilon, random, greedy)
 
-    def observe(self, obs, actions, rewards, next_obs, terminals) -> None:
-        self.buffer.add(obs, actions, rewards, next_obs, terminals)
-        self.transitions += len(obs)
-
-    def _sample(self) -> dict[str, torch.Tensor]:
-        batch = self.buffer.sample(self.config.batch_size)
-        if self.config.mirror_augment:  # mirror a random half: obs' x negated, left and right swapped
-            flip = mirror_random_half(batch, self.rng)
-            batch["actions"] = torch.where(flip, NUM_ACTIONS - 1 - batch["actions"], batch["actions"])
-        return batch
+    @staticmethod
+    def mirror_actions(actions: torch.Tensor) -> torch.Tensor:
+        return NUM_ACTIONS - 1 - actions  # left and right swapped
 
     def update(self) -> dict[str, float]:
         """One gradient step on the TD error; a hard target copy every target_update_interval steps."""
         cfg = self.config
-        b = self._sample()
+        b = self.sample()
         with torch.no_grad():
             next_q_target = self.target_network(b["next_obs"])
             if cfg.double_dqn:
@@ -161,30 +147,12 @@ class DQNAgent:
             target_q = b["rewards"] + cfg.gamma * (1.0 - b["terminals"]) * next_value
         q = self.q_network(b["obs"]).gather(1, b["actions"].unsqueeze(1)).squeeze(1)
         loss = F.smooth_l1_loss(q, target_q) if cfg.huber_loss else F.mse_loss(q, target_q)
-        self.optimizer.zero_grad()
-        loss.backward()
-        if cfg.grad_clip_norm > 0:
-            nn.utils.clip_grad_norm_(self.q_network.parameters(), cfg.grad_clip_norm)
-        self.optimizer.step()
+        gradient_step(self.optimizer, loss, self.q_network.parameters(), cfg.grad_clip_norm)
         self.gradient_steps += 1
         if self.gradient_steps % cfg.target_update_interval == 0:
             self.target_network.load_state_dict(self.q_network.state_dict())
         return {"loss": loss.item(), "q": q.mean().item(), "epsilon": self.epsilon}
 
-    # --- resuming -------------------------------------------------------------------------------------
-    def state_dict(self) -> dict:
-        return {
-            "q_network": self.q_network.state_dict(),
-            "target_network": self.target_network.state_dict(),
-            "optimizer": self.optimizer.state_dict(),
-            "gradient_steps": self.gradient_steps,
-            "transitions": self.transitions,
-            "numpy_rng": self.rng.bit_generator.state,
-        }
 
-    def load_state_dict(self, state: dict) -> None:
-        for name in ("q_network", "target_network", "optimizer"):
-            getattr(self, name).load_state_dict(state[name])
-        self.gradient_steps = int(state["gradient_steps"])
-        self.transitions = int(state["transitions"])
-        self.rng.bit_generator.state = state["numpy_rng"]
+ALGORITHM = Algorithm("dqn", DQNConfig, DQNAgent, PRESETS, build_policy,
+                      C.dqn_angular_velocity)  # action indices (N,) -> rad/s

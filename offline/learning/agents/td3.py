@@ -3,7 +3,8 @@
 Read top to bottom: the hyperparameters and their two presets, the networks (the actor is the module
 that is exported to ONNX: raw observation (batch, 12) -> normalised action (batch, 1) in [-1, 1],
 mapped to a * TD3_MAX_ANGULAR_VELOCITY rad/s by the runtime), then the agent: acting with
-exploration noise, one gradient step, and its state for resuming.
+exploration noise and one gradient step (the replay buffer, mirroring and the resume state are
+common.py's Agent), and last the algorithm's record in the registry.
 
 Optional CAPS regularisation (Mysore et al. 2021) adds to the actor loss a temporal term
 |pi(s) - pi(s')| and a spatial term |pi(s) - pi(s + N(0, sigma))|, which smooths the steering.
@@ -12,7 +13,7 @@ Optional CAPS regularisation (Mysore et al. 2021) adds to the actor loss a tempo
 from __future__ import annotations
 
 import copy
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import torch
@@ -21,11 +22,12 @@ from torch import nn
 
 from offline.learning.agents.common import (
     FAST_RUN_SETTINGS,
+    Agent,
+    Algorithm,
     ObservationScaler,
-    ReplayBuffer,
-    RunConfig,
+    TrainingSettings,
+    gradient_step,
     mirror_obs,
-    mirror_random_half,
     mlp,
     soft_update,
 )
@@ -33,7 +35,7 @@ from onboard import contract as C
 
 
 @dataclass
-class TD3Config(RunConfig):
+class TD3Config(TrainingSettings):
     """The paper preset's values are the defaults (the paper and its original code)."""
 
     actor_hidden: tuple[int, ...] = (64, 64, 32)
@@ -126,30 +128,22 @@ def build_policy(config: TD3Config) -> Actor:
     return Actor(tuple(config.actor_hidden), config.obs_scaling, config.mirror_symmetric)
 
 
-angular_velocity = C.td3_angular_velocity  # normalised actions (N,) -> rad/s, the contract's mapping
-
-
 # --- the agent ----------------------------------------------------------------------------------------
-@dataclass
-class TD3Agent:
-    config: TD3Config
-    seed: int = 0
-    gradient_steps: int = 0
-    transitions: int = 0
-    rng: np.random.Generator = field(init=False)
+class TD3Agent(Agent):
+    state_names = ("actor", "critics", "actor_target", "critics_target", "actor_optimizer",
+                   "critic_optimizer")
+    action_shape = (1,)  # a normalised action in [-1, 1]
+    action_dtype = np.float32
 
-    def __post_init__(self):
-        cfg = self.config
-        torch.manual_seed(self.seed)
-        self.rng = np.random.default_rng(self.seed)
-        self.torch_rng = torch.Generator().manual_seed(self.seed)  # the smoothing and CAPS noise
-        self.actor = build_policy(cfg)
-        self.critics = TwinCritic(tuple(cfg.critic_hidden), cfg.obs_scaling)
+    def __init__(self, config: TD3Config, seed: int = 0):
+        super().__init__(config, seed)
+        self.torch_rng = torch.Generator().manual_seed(seed)  # the smoothing and CAPS noise
+        self.actor = build_policy(config)
+        self.critics = TwinCritic(tuple(config.critic_hidden), config.obs_scaling)
         self.actor_target = copy.deepcopy(self.actor)
         self.critics_target = copy.deepcopy(self.critics)
-        self.actor_optimizer = torch.optim.Adam(self.actor.parameters(), lr=cfg.actor_lr)
-        self.critic_optimizer = torch.optim.Adam(self.critics.parameters(), lr=cfg.critic_lr)
-        self.buffer = ReplayBuffer(cfg.buffer_size, (1,), np.float32, self.rng)
+        self.actor_optimizer = torch.optim.Adam(self.actor.parameters(), lr=config.actor_lr)
+        self.critic_optimizer = torch.optim.Adam(self.critics.parameters(), lr=config.critic_lr)
 
     @property
     def policy(self) -> Actor:
@@ -171,16 +165,9 @@ class TD3Agent:
             action = action + self.rng.normal(0.0, self.config.exploration_noise, size=n)
         return np.clip(action, -1.0, 1.0).astype(np.float32)
 
-    def observe(self, obs, actions, rewards, next_obs, terminals) -> None:
-        self.buffer.add(obs, np.asarray(actions).reshape(-1, 1), rewards, next_obs, terminals)
-        self.transitions += len(obs)
-
-    def _sample(self) -> dict[str, torch.Tensor]:
-        batch = self.buffer.sample(self.config.batch_size)
-        if self.config.mirror_augment:  # mirror a random half: obs' x negated, the turn negated
-            flip = mirror_random_half(batch, self.rng)
-            batch["actions"] = torch.where(flip.unsqueeze(1), -batch["actions"], batch["actions"])
-        return batch
+    @staticmethod
+    def mirror_actions(actions: torch.Tensor) -> torch.Tensor:
+        return -actions  # the turn negated
 
     def _randn(self, like: torch.Tensor) -> torch.Tensor:
         return torch.randn(like.shape, generator=self.torch_rng)
@@ -188,7 +175,7 @@ class TD3Agent:
     def update(self) -> dict[str, float]:
         """One critic gradient step; every policy_delay-th step also the actor and the targets."""
         cfg = self.config
-        b = self._sample()
+        b = self.sample()
         with torch.no_grad():
             # Target-policy smoothing: clipped noise drawn independently for every sample.
             noise = (self._randn(b["actions"]) * cfg.policy_noise).clamp(-cfg.noise_clip, cfg.noise_clip)
@@ -197,58 +184,42 @@ class TD3Agent:
             target_q = b["rewards"] + cfg.gamma * (1.0 - b["terminals"]) * next_q
         q = self.critics(b["obs"], b["actions"])
         critic_loss = F.mse_loss(q[0], target_q) + F.mse_loss(q[1], target_q)
-        self.critic_optimizer.zero_grad()
-        critic_loss.backward()
-        if cfg.grad_clip_norm > 0:
-            nn.utils.clip_grad_norm_(self.critics.parameters(), cfg.grad_clip_norm)
-        self.critic_optimizer.step()
+        gradient_step(self.critic_optimizer, critic_loss, self.critics.parameters(), cfg.grad_clip_norm)
         self.gradient_steps += 1
         stats = {"critic_loss": critic_loss.item(), "q": q[0].mean().item()}
-
         if self.gradient_steps % cfg.policy_delay == 0:
-            # The actor on s, and for CAPS on s' and on s + noise, in one pass.
-            views = [b["obs"]]
-            if cfg.caps_temporal > 0:
-                views.append(b["next_obs"])
-            if cfg.caps_spatial > 0:
-                views.append(b["obs"] + cfg.caps_sigma * self._randn(b["obs"]))
-            actions = self.actor(torch.cat(views)).split(len(b["obs"]))
-            action = actions[0]
-            actor_loss = -self.critics(b["obs"], action)[0].mean()
-            if cfg.caps_temporal > 0:
-                actor_loss = actor_loss + cfg.caps_temporal * (action - actions[1]).abs().mean()
-            if cfg.caps_spatial > 0:
-                actor_loss = actor_loss + cfg.caps_spatial * (action - actions[-1]).abs().mean()
-            self.actor_optimizer.zero_grad()
-            actor_loss.backward()
-            if cfg.grad_clip_norm > 0:
-                nn.utils.clip_grad_norm_(self.actor.parameters(), cfg.grad_clip_norm)
-            self.actor_optimizer.step()
+            actor_loss = self._actor_loss(b)
+            gradient_step(self.actor_optimizer, actor_loss, self.actor.parameters(), cfg.grad_clip_norm)
             soft_update(self.actor_target, self.actor, cfg.tau)
             soft_update(self.critics_target, self.critics, cfg.tau)
             stats["actor_loss"] = actor_loss.item()
         return stats
 
-    # --- resuming -------------------------------------------------------------------------------------
+    def _actor_loss(self, b: dict[str, torch.Tensor]) -> torch.Tensor:
+        """-Q1(s, pi(s)), plus the CAPS terms; the actor runs on s, and for CAPS on s' and s + noise, in
+        one pass."""
+        cfg = self.config
+        views = [b["obs"]]
+        if cfg.caps_temporal > 0:
+            views.append(b["next_obs"])
+        if cfg.caps_spatial > 0:
+            views.append(b["obs"] + cfg.caps_sigma * self._randn(b["obs"]))
+        actions = self.actor(torch.cat(views)).split(len(b["obs"]))
+        action = actions[0]
+        actor_loss = -self.critics(b["obs"], action)[0].mean()
+        if cfg.caps_temporal > 0:
+            actor_loss = actor_loss + cfg.caps_temporal * (action - actions[1]).abs().mean()
+        if cfg.caps_spatial > 0:
+            actor_loss = actor_loss + cfg.caps_spatial * (action - actions[-1]).abs().mean()
+        return actor_loss
+
     def state_dict(self) -> dict:
-        return {
-            "actor": self.actor.state_dict(),
-            "critics": self.critics.state_dict(),
-            "actor_target": self.actor_target.state_dict(),
-            "critics_target": self.critics_target.state_dict(),
-            "actor_optimizer": self.actor_optimizer.state_dict(),
-            "critic_optimizer": self.critic_optimizer.state_dict(),
-            "gradient_steps": self.gradient_steps,
-            "transitions": self.transitions,
-            "numpy_rng": self.rng.bit_generator.state,
-            "torch_rng": self.torch_rng.get_state(),
-        }
+        return {**super().state_dict(), "torch_rng": self.torch_rng.get_state()}
 
     def load_state_dict(self, state: dict) -> None:
-        names = ("actor", "critics", "actor_target", "critics_target", "actor_optimizer", "critic_optimizer")
-        for name in names:
-            getattr(self, name).load_state_dict(state[name])
-        self.gradient_steps = int(state["gradient_steps"])
-        self.transitions = int(state["transitions"])
-        self.rng.bit_generator.state = state["numpy_rng"]
+        super().load_state_dict(state)
         self.torch_rng.set_state(state["torch_rng"])
+
+
+ALGORITHM = Algorithm("td3", TD3Config, TD3Agent, PRESETS, build_policy,
+                      C.td3_angular_velocity)  # normalised actions (N,) -> rad/s

@@ -93,9 +93,9 @@ def test_dqn_learns_to_steer_back(double_dqn):
                      double_dqn=double_dqn)
     agent = dqn.DQNAgent(config, seed=0)
     # index 0 turns left (+), 1 right (-), as the contract's DQN_ANGULAR_VELOCITIES
-    train(agent, lambda a: np.sign(dqn.angular_velocity(a)), steps=300)
+    train(agent, lambda a: np.sign(dqn.ALGORITHM.angular_velocity(a)), steps=300)
     after = greedy_turns(agent, OFFSETS)
-    assert np.all(np.sign(dqn.angular_velocity(after)) == -np.sign(OFFSETS)), after
+    assert np.all(np.sign(dqn.ALGORITHM.angular_velocity(after)) == -np.sign(OFFSETS)), after
 
 
 def test_mirror_symmetric_networks_have_no_side_preference():

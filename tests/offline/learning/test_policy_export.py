@@ -230,12 +230,11 @@ def test_policy_rejects_a_state_of_the_wrong_width(td3_file):
 def test_racer_export_writes_a_checkpoints_policy_with_its_training_settings(tmp_path, algo, capsys):
     import dataclasses
 
-    from offline.learning.agents import CONFIG_CLASSES, load_policy_module
-    from offline.learning.agents import dqn as dqn_agent
-    from offline.learning.agents import td3 as td3_agent
+    from offline.learning.agents import ALGORITHMS
+    from offline.learning.checkpoints import load_policy_module
 
-    config = CONFIG_CLASSES[algo](obs_scaling=True, mirror_symmetric=True)
-    module = {"td3": td3_agent, "dqn": dqn_agent}[algo].build_policy(config)
+    config = ALGORITHMS[algo].config_class(obs_scaling=True, mirror_symmetric=True)
+    module = ALGORITHMS[algo].build_policy(config)
     (tmp_path / "run").mkdir()
     checkpoint = tmp_path / "run" / "checkpoint.pt"
     torch.save({"algo": algo, "preset": "fast", "noise": False, "seed": 5, "episodes": 12,

@@ -8,13 +8,12 @@ import numpy as np
 import pytest
 import torch
 
-from offline.learning.agents import (
-    AGENT_CLASSES,
-    PRESETS_BY_ALGO,
-    dqn,
+from offline.learning.agents import ALGORITHMS, dqn, td3
+from offline.learning.checkpoints import (
     load_policy_module,
+    load_training_state,
     read_checkpoint,
-    td3,
+    save_training_state,
 )
 from onboard import contract as C
 from onboard.errors import ConfigError
@@ -61,10 +60,8 @@ def _fill_and_train(agent, steps: int, rng) -> None:
 
 @pytest.mark.parametrize("algo", ["td3", "dqn"])
 def test_checkpoint_round_trip_and_resume(algo, tmp_path):
-    from offline.learning.train import load_training_state, save_training_state
-
-    config = PRESETS_BY_ALGO[algo]["fast"]
-    agent = AGENT_CLASSES[algo](config, seed=5)
+    config = ALGORITHMS[algo].presets["fast"]
+    agent = ALGORITHMS[algo].agent_class(config, seed=5)
     rng = np.random.default_rng(0)
     _fill_and_train(agent, 6, rng)
     log = [{"episode": 1, "reward": 3.5, "steps": 10, "progress": 0.2, "finished": 0, "segments": "1,-2"}]
@@ -82,7 +79,7 @@ def test_checkpoint_round_trip_and_resume(algo, tmp_path):
     torch.testing.assert_close(out, expected)
 
     # resume: a fresh agent restored from the files continues exactly as the original does
-    restored = AGENT_CLASSES[algo](config, seed=99)
+    restored = ALGORITHMS[algo].agent_class(config, seed=99)
     state = load_training_state(tmp_path, restored)
     assert state["episode_log"] == log and state["total_env_steps"] == 48
     assert restored.buffer.size == agent.buffer.size

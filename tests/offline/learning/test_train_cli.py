@@ -7,8 +7,8 @@ import csv
 import pytest
 import torch
 
-from offline.learning.agents import load_policy_module, read_checkpoint
-from offline.learning.train import VALIDATION_GROUPS
+from offline.learning.checkpoints import load_policy_module, read_checkpoint
+from offline.learning.validation import VALIDATION_GROUPS
 from onboard.cli import main
 
 
