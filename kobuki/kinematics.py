@@ -15,7 +15,6 @@ WHEELBASE_M = 0.23
 WHEEL_RADIUS_M = 0.035
 TICKS_PER_M = 11724.41658
 RAD_PER_TICK = 0.002436916871363930  # wheel rotation per encoder tick
-M_PER_TICK = 1.0 / TICKS_PER_M
 EPSILON = 1e-4  # below this |v| (m/s) or |w| (rad/s) counts as zero, as kobuki_core
 
 INT16_MIN, INT16_MAX = -32768, 32767
@@ -59,11 +58,14 @@ def speed_radius_to_velocity(speed_mm_s: int, radius_mm: int) -> tuple[float, fl
     return w_rad_s * radius_m, w_rad_s
 
 
+def wheel_speeds(v_m_s: float, w_rad_s: float) -> tuple[float, float]:
+    """(v m/s, w rad/s) of the robot's centre -> (left, right) wheel speeds in m/s."""
+    return v_m_s - w_rad_s * WHEELBASE_M / 2, v_m_s + w_rad_s * WHEELBASE_M / 2
+
+
 def speed_radius_to_wheel_speeds(speed_mm_s: int, radius_mm: int) -> tuple[float, float]:
     """The base command (speed mm/s, radius mm) -> (left, right) wheel speeds in m/s."""
-    v_m_s, w_rad_s = speed_radius_to_velocity(speed_mm_s, radius_mm)
-    half_wheelbase_m = WHEELBASE_M / 2.0
-    return v_m_s - w_rad_s * half_wheelbase_m, v_m_s + w_rad_s * half_wheelbase_m
+    return wheel_speeds(*speed_radius_to_velocity(speed_mm_s, radius_mm))
 
 
 def tick_difference(current: int, last: int) -> int:
@@ -98,9 +100,6 @@ class Odometry:
         """Keep the pose; take the next sample as the new baseline (e.g. after a reconnect)."""
         self._last = None
         self.v_m_s = self.w_rad_s = 0.0
-
-    def reset(self) -> None:
-        self.__init__()
 
     @property
     def state(self) -> OdometryState:

@@ -1,13 +1,13 @@
-"""A virtual Kobuki base on a pseudo-terminal.
+"""A virtual Kobuki base on a pseudo-terminal: the base's side of the serial line.
 
 The emulator owns the master side of a pty; the driver (or any serial program) opens the slave path
 exactly as it would open /dev/kobuki. Commands are parsed with the same protocol code the driver
-uses; the commanded (speed, radius) turns into wheel speeds, optionally through kobuki_core's default
-acceleration limits, and differential-drive motion is integrated exactly (arcs). Feedback is streamed
-every 20 ms of emulated time in packets shaped like the real base's: basic sensor data, docking IR,
-inertial, cliff ADC, current, raw gyro (2 or 3 samples) and general-purpose input in one packet
-(LEN 0x4D with 2 gyro samples). Request-extra is answered with hardware version, firmware version and
-unique device id; get-controller-gain with the controller info.
+uses; the commanded (speed, radius) moves the base through :mod:`kobuki.emulator.motion`
+(acceleration limits, exact arcs). Feedback is streamed every 20 ms of emulated time in packets shaped
+like the real base's: basic sensor data, docking IR, inertial, cliff ADC, current, raw gyro (2 or 3
+samples) and general-purpose input in one packet (LEN 0x4D with 2 gyro samples). Request-extra is
+answered with hardware version, firmware version and unique device id; get-controller-gain with the
+controller info.
 
 Time: with ``stepped=False`` a thread follows ``clock`` in real time. With ``stepped=True`` nothing
 moves until the caller calls ``step(dt_s)``, which reads every pending command byte (non-blocking),
@@ -28,33 +28,20 @@ import threading
 import time
 import tty
 from collections.abc import Callable
-from dataclasses import dataclass
 
 from kobuki import protocol as p
+from kobuki.emulator.motion import AccelerationLimits, RobotMotion
 from kobuki.errors import KobukiError
-from kobuki.kinematics import TICKS_PER_M, WHEELBASE_M, speed_radius_to_velocity
+from kobuki.kinematics import TICKS_PER_M, speed_radius_to_velocity
 
 FEEDBACK_PERIOD_S = 0.02  # the base streams at 50 Hz
 GYRO_RATE_HZ = 108.0  # raw gyro samples per second: 2 or 3 per packet
 _TIME_EPSILON_S = 1e-9  # so that a packet due at exactly the end of a step is emitted in that step
+# The cliff mask bits in the order of the cliff ADC channels: right, centre, left.
+_CLIFF_BITS = (p.BasicSensorData.CLIFF_RIGHT, p.BasicSensorData.CLIFF_CENTRE, p.BasicSensorData.CLIFF_LEFT)
 
 
-@dataclass(frozen=True)
-class AccelerationLimits:
-    """kobuki_core's default limiter: raising a velocity uses the accel limit, lowering it the decel."""
-
-    linear_accel_m_s2: float = 0.5
-    linear_decel_m_s2: float = 0.6
-    angular_accel_rad_s2: float = 3.5
-    angular_decel_rad_s2: float = 4.2
-
-
-def _approach(current: float, target: float, rise: float, fall: float) -> float:
-    """Move current toward target by at most +rise or -fall."""
-    return min(target, current + rise) if target > current else max(target, current - fall)
-
-
-def _int16(value: float) -> int:
+def _rounded_int16(value: float) -> int:
     return max(-32768, min(32767, round(value)))
 
 
@@ -77,7 +64,7 @@ class KobukiEmulator:
         self.stepped = stepped
         if accel_limits is True:
             accel_limits = AccelerationLimits()
-        self.accel_limits: AccelerationLimits | None = accel_limits or None
+        self._motion = RobotMotion(accel_limits or None)
         self._clock = clock
         self.hardware_version = hardware_version
         self.firmware_version = firmware_version
@@ -95,11 +82,6 @@ class KobukiEmulator:
         self._time_s = 0.0  # emulated time since start
         self._packets_emitted = 0  # feedback packet k is due at (k + 1) * FEEDBACK_PERIOD_S
         self._commanded = (0, 0)
-        self._v_m_s = 0.0
-        self._w_rad_s = 0.0
-        self._x_m = self._y_m = self._theta_rad = 0.0
-        self._gyro_heading_rad = 0.0  # the gyro's own heading since power-on (not moved by set_pose)
-        self._left_m = self._right_m = 0.0  # distance each wheel has rolled, for the encoders
         self._gyro_phase = 0.0
         self._gains = p.ControllerInfo(
             0, p.SetControllerGain.DEFAULT_P, p.SetControllerGain.DEFAULT_I, p.SetControllerGain.DEFAULT_D
@@ -206,11 +188,12 @@ class KobukiEmulator:
     def pose(self) -> tuple[float, float, float]:
         """Ground truth (x_m, y_m, theta_rad) of the robot's centre."""
         with self._lock:
-            return self._x_m, self._y_m, self._theta_rad
+            return self._motion.x_m, self._motion.y_m, self._motion.theta_rad
 
     def set_pose(self, x_m: float, y_m: float, theta_rad: float) -> None:
+        """Move the robot without touching the encoders or the gyro heading."""
         with self._lock:
-            self._x_m, self._y_m, self._theta_rad = x_m, y_m, theta_rad
+            self._motion.x_m, self._motion.y_m, self._motion.theta_rad = x_m, y_m, theta_rad
 
     @property
     def commanded(self) -> tuple[int, int]:
@@ -220,7 +203,7 @@ class KobukiEmulator:
     @property
     def velocity(self) -> tuple[float, float]:
         """The robot's actual (v_m_s, w_rad_s), after the acceleration limits."""
-        return self._v_m_s, self._w_rad_s
+        return self._motion.v_m_s, self._motion.w_rad_s
 
     def press_button(self, n: int, duration_s: float = 0.1) -> None:
         """Hold button Bn (0, 1 or 2) for duration_s of emulated time."""
@@ -293,32 +276,7 @@ class KobukiEmulator:
     def _integrate(self, dt_s: float) -> None:
         if dt_s <= 0.0:
             return
-        target_v, target_w = speed_radius_to_velocity(*self._commanded)
-        limits = self.accel_limits
-        if limits is None:
-            v, w = target_v, target_w
-        else:
-            v = _approach(
-                self._v_m_s, target_v, limits.linear_accel_m_s2 * dt_s, limits.linear_decel_m_s2 * dt_s
-            )
-            w = _approach(
-                self._w_rad_s,
-                target_w,
-                limits.angular_accel_rad_s2 * dt_s,
-                limits.angular_decel_rad_s2 * dt_s,
-            )
-        theta = self._theta_rad
-        if abs(w) > 1e-9:  # an exact arc of radius v / w
-            self._x_m += v / w * (math.sin(theta + w * dt_s) - math.sin(theta))
-            self._y_m -= v / w * (math.cos(theta + w * dt_s) - math.cos(theta))
-        else:
-            self._x_m += v * math.cos(theta) * dt_s
-            self._y_m += v * math.sin(theta) * dt_s
-        self._theta_rad = math.remainder(theta + w * dt_s, math.tau)
-        self._gyro_heading_rad = math.remainder(self._gyro_heading_rad + w * dt_s, math.tau)
-        self._left_m += (v - w * WHEELBASE_M / 2) * dt_s
-        self._right_m += (v + w * WHEELBASE_M / 2) * dt_s
-        self._v_m_s, self._w_rad_s = v, w
+        self._motion.advance(speed_radius_to_velocity(*self._commanded), dt_s)
         self._time_s += dt_s
 
     # ---- wire ----------------------------------------------------------------------------------------
@@ -383,6 +341,29 @@ class KobukiEmulator:
 
     def feedback_packet(self) -> bytes:
         """The 50 Hz stream packet for the present state (advances the raw gyro's frame and phase)."""
+        motion = self._motion
+        left_m_s, right_m_s = motion.wheel_speeds
+        self._gyro_phase += GYRO_RATE_HZ * FEEDBACK_PERIOD_S
+        samples = min(3, max(2, int(self._gyro_phase)))
+        self._gyro_phase -= samples
+        # Sensor axes: robot x = -y_raw, y = x_raw, z = z_raw; the robot turns about z only.
+        z_raw = _rounded_int16(math.degrees(motion.w_rad_s) / p.GYRO_DEG_S_PER_DIGIT)
+        floor, drop = 2400, 40  # cliff ADC counts over the floor and over an edge
+        return p.encode(
+            self._basic_sensor_data(left_m_s, right_m_s),
+            p.DockingIR(0, 0, 0),
+            p.Inertial(
+                angle=_rounded_int16(math.degrees(motion.gyro_heading_rad) * 100),
+                angle_rate=_rounded_int16(math.degrees(motion.w_rad_s) * 100),
+            ),
+            p.CliffADC(*(drop if self._cliff & bit else floor for bit in _CLIFF_BITS)),
+            p.Current(min(255, 5 + round(abs(left_m_s) * 60)), min(255, 5 + round(abs(right_m_s) * 60))),
+            p.RawGyro(self._packets_emitted & 0xFF, ((0, 0, z_raw),) * samples),
+            p.GeneralPurposeInput(0),
+        )
+
+    def _basic_sensor_data(self, left_m_s: float, right_m_s: float) -> p.BasicSensorData:
+        """Timestamp, contact sensors, encoders, PWM (100 at 0.7 m/s), the buttons held now, battery."""
         now = self._time_s
         buttons = 0
         for bit, until in list(self._buttons_until.items()):
@@ -390,37 +371,17 @@ class KobukiEmulator:
                 buttons |= bit
             else:
                 del self._buttons_until[bit]
-        left_speed = self._v_m_s - self._w_rad_s * WHEELBASE_M / 2
-        right_speed = self._v_m_s + self._w_rad_s * WHEELBASE_M / 2
-        basic = p.BasicSensorData(
+        return p.BasicSensorData(
             timestamp_ms=round(now * 1000) & 0xFFFF,
             bumper=self._bumper,
             wheel_drop=self._wheel_drop,
             cliff=self._cliff,
-            left_encoder=round(self._left_m * TICKS_PER_M) & 0xFFFF,
-            right_encoder=round(self._right_m * TICKS_PER_M) & 0xFFFF,
-            left_pwm=max(-100, min(100, round(left_speed / 0.7 * 100))),
-            right_pwm=max(-100, min(100, round(right_speed / 0.7 * 100))),
+            left_encoder=round(self._motion.left_m * TICKS_PER_M) & 0xFFFF,
+            right_encoder=round(self._motion.right_m * TICKS_PER_M) & 0xFFFF,
+            left_pwm=max(-100, min(100, round(left_m_s / 0.7 * 100))),
+            right_pwm=max(-100, min(100, round(right_m_s / 0.7 * 100))),
             buttons=buttons,
             charger=p.BasicSensorData.DISCHARGING,
             battery=max(0, min(255, round(self.battery_v * 10))),
             overcurrent=0,
-        )
-        self._gyro_phase += GYRO_RATE_HZ * FEEDBACK_PERIOD_S
-        samples = min(3, max(2, int(self._gyro_phase)))
-        self._gyro_phase -= samples
-        # Sensor axes: robot x = -y_raw, y = x_raw, z = z_raw; the robot turns about z only.
-        z_raw = _int16(math.degrees(self._w_rad_s) / p.GYRO_DEG_S_PER_DIGIT)
-        floor, drop = 2400, 40  # cliff ADC counts over the floor and over an edge
-        return p.encode(
-            basic,
-            p.DockingIR(0, 0, 0),
-            p.Inertial(
-                angle=_int16(math.degrees(self._gyro_heading_rad) * 100),
-                angle_rate=_int16(math.degrees(self._w_rad_s) * 100),
-            ),
-            p.CliffADC(*(drop if self._cliff & bit else floor for bit in (0x01, 0x02, 0x04))),
-            p.Current(min(255, 5 + round(abs(left_speed) * 60)), min(255, 5 + round(abs(right_speed) * 60))),
-            p.RawGyro(self._packets_emitted & 0xFF, ((0, 0, z_raw),) * samples),
-            p.GeneralPurposeInput(0),
         )
