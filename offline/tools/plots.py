@@ -1,6 +1,7 @@
 """Every picture the project draws, in one colour scheme: a track top-down (`racer track show`), the
 paths of software-in-the-loop runs (`racer sil`, `racer demo`), a field run's odometry and w
-(`racer report --plots`) and the printable marker sheets (`racer markers`).
+(`racer report --plots`), the printable marker sheets (`racer markers`), the training rewards
+(`racer train`) and the performance profiles of a study (`racer sweep report --plots`).
 
 matplotlib is imported in this module only. Pictures are drawn on Figure objects of their own (no
 pyplot, no global backend or figure state) and written as files. Modules that must load without
@@ -38,7 +39,8 @@ RIGHT_MARKER_COLOUR = "tab:orange"  # even ids
 FINISH_COLOUR = "tab:green"  # the finish marker (id 0), and finish rates
 CENTRE_LINE_COLOUR = "0.6"
 START_COLOUR = "tab:purple"  # the track's start poses
-PATH_COLOURS = ("tab:red", "tab:brown", "tab:pink", "tab:olive", "tab:cyan", "tab:gray")  # a run each
+# One per run (or per configuration of a study) in a picture of several:
+PATH_COLOURS = ("tab:red", "tab:brown", "tab:pink", "tab:olive", "tab:cyan", "tab:gray")
 PATH_COLOUR = PATH_COLOURS[0]  # a driven path, and the w sent to the base
 POLICY_COLOUR = "0.4"  # what the policy asked for, beside what was sent
 REWARD_COLOUR = "midnightblue"  # training rewards per episode
@@ -229,60 +231,6 @@ def write_marker_sheets(out: Path, pages: list[list[int]], titles: list[str], di
 
 
 # --- training ------------------------------------------------------------------------------------------
-def plot_training_rewards(rewards: np.ndarray, finished: np.ndarray, out: Path) -> Path:
-    """`racer train`'s DIR/rewards.png: the reward of every episode and its running mean (as the paper's
-    figure), with the running finish rate on a second axis; rewards and finished (0/1) one per episode."""
-    window = max(1, min(100, len(rewards)))
-    kernel = np.ones(window) / window
-    fig = Figure(figsize=(8, 4.5))
-    ax = fig.subplots()
-    episodes = np.arange(1, len(rewards) + 1)
-    ax.plot(episodes, rewards, color=REWARD_COLOUR, alpha=0.25, linewidth=0.6, label="episode reward")
-    if len(rewards):
-        ax.plot(episodes[window - 1:], np.convolve(rewards, kernel, "valid"), color=REWARD_COLOUR,
-                label=f"mean of {window}")
-    ax.set_xlabel("episode")
-    ax.set_ylabel("reward")
-    twin = ax.twinx()
-    if len(finished):
-        twin.plot(episodes[window - 1:], 100 * np.convolve(finished, kernel, "valid"), color=FINISH_COLOUR,
-                  label=f"finish % (mean of {window})")
-    twin.set_ylabel("finish %")
-    twin.set_ylim(0, 100)
-    lines = ax.get_legend_handles_labels()[0] + twin.get_legend_handles_labels()[0]
-    ax.legend(lines, [line.get_label() for line in lines], loc="upper left", fontsize=8)
-    ax.set_title(f"Training rewards ({len(rewards)} episodes)")
-    fig.tight_layout()
-    return _save(fig, Path(out), dpi=100)
-
-
-# --- studies -------------------------------------------------------------------------------------------
-def plot_performance_profiles(profiles: dict[str, dict], out: Path, *, title: str | None = None) -> Path:
-    """`racer sweep report --plots`: per configuration (label -> {tau, fraction, low, high}, as
-    offline/sweep/stats.py performance_profile), the fraction of its runs with finish % >= tau, and the
-    95 % band of the stratified bootstrap where there is one (two seeds or more)."""
-    fig = Figure(figsize=(7, 4.5))
-    ax = fig.subplots()
-    for i, (label, profile) in enumerate(profiles.items()):
-        colour = PATH_COLOURS[i % len(PATH_COLOURS)]
-        tau = np.asarray(profile["tau"], dtype=float)
-        ax.step(tau, profile["fraction"], where="post", color=colour, label=label)
-        if None not in profile["low"]:
-            ax.fill_between(tau, profile["low"], profile["high"], step="post", color=colour, alpha=0.2,
-                            linewidth=0)
-    ax.set_xlabel("finish % threshold tau")
-    ax.set_ylabel("fraction of runs with finish % >= tau")
-    ax.set_xlim(0, 100)
-    ax.set_ylim(-0.02, 1.02)
-    ax.grid(alpha=GRID_ALPHA)
-    ax.legend(loc="lower left", fontsize=8)
-    ax.set_title(title or "Performance profile (runs = seeds x evaluation rows)")
-    fig.tight_layout()
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    return _save(fig, out, dpi=100)
-
-
 def plot_training_rewards(rewards: np.ndarray, finished: np.ndarray, out: Path) -> Path:
     """`racer train`'s DIR/rewards.png: the reward of every episode and its running mean (as the paper's
     figure), with the running finish rate on a second axis; rewards and finished (0/1) one per episode."""
