@@ -150,3 +150,13 @@ def test_a_path_csv_with_or_without_a_header(tmp_path):
         plots.read_path_csv(bad)
     with pytest.raises(RacerError, match="cannot read path"):
         plots.read_path_csv(tmp_path / "none.csv")
+
+
+def test_the_performance_profiles_of_a_study(tmp_path):
+    tau = np.linspace(0, 100, 11)
+    profiles = {"a": {"tau": tau, "fraction": 1 - tau / 100, "low": 0.9 - tau / 120, "high": 1 - tau / 110},
+                "b": {"tau": tau, "fraction": np.ones(11), "low": [None] * 11, "high": [None] * 11}}
+    out = plots.plot_performance_profiles(profiles, tmp_path / "study" / "profile.png")
+    assert png_size(out) == (700, 450)  # 7 x 4.5 inches at 100 dpi
+    image = cv2.imread(str(out))
+    assert all(pixels_of(image, colour) > 50 for colour in plots.PATH_COLOURS[:2])
