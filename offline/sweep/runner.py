@@ -67,9 +67,19 @@ def run_trial(spec: dict) -> dict:
     except Exception as exc:  # any failure of the trial is its result; the study goes on
         return {"error": f"{type(exc).__name__}: {exc}".splitlines()[0],
                 "log": log.getvalue() + traceback.format_exc()}
-    result |= {"trial": spec["trial"], "node": socket.gethostname(),
+    result |= {"trial": spec["trial"], "node": socket.gethostname(), "ray_node": _ray_node(),
                "elapsed_s": round(time.monotonic() - started, 1)}
     return {"result": result, "files": files, "log": log.getvalue()}
+
+
+def _ray_node() -> str | None:
+    """The Ray node id the trial ran on (several nodes may share a host name)."""
+    try:
+        import ray
+
+        return ray.get_runtime_context().get_node_id() if ray.is_initialized() else None
+    except ImportError:
+        return None
 
 
 def _train_export_evaluate(spec: dict, tmp: Path) -> tuple[dict, dict]:

@@ -28,7 +28,7 @@ import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
-from onboard.errors import ConfigError
+from onboard.errors import ConfigError, RacerError
 
 NAMED_TRAIN_OPTIONS = ("algo", "preset", "noise", "episodes", "seed", "select")
 SELECT_RULES = ("validation", "last")
@@ -231,7 +231,7 @@ def check_evaluate(section: dict) -> dict:
     for spec in ev["tracks"]:
         try:
             parse_spec(spec)
-        except ConfigError as exc:
+        except RacerError as exc:  # a TrackSpecError
             raise ConfigError(f"[evaluate] tracks: {exc}") from None
     if ev["noise"] not in NOISE_SETTINGS:
         raise ConfigError(f"[evaluate] noise: expected one of {', '.join(NOISE_SETTINGS)}, "
