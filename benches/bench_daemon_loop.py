@@ -6,11 +6,12 @@ the Kobuki emulator's pseudo-terminal, and the field log on disk.
 
 1. Virtual time: N cycles (default 10 000) on a VirtualClock that follows compute time and skips the
    sleeps, so a cycle that would overrun its 200 ms on the robot counts as a miss here too.
-2. Real time: the same for S seconds (default 60; the issue asks 600: ``--realtime-s 600``) on the
+2. Real time: the same for S seconds (default 60; ``--realtime-s 600`` for ten minutes) on the
    monotonic clock with real sleeps, 5 Hz.
 
 Latency is the cycle's ``timing_ms.total`` in the field log: from asking the camera for the newest
-frame to the base command written to the serial port (detect, state, policy, safety included).
+frame to the base command written to the serial port (detect, state, policy, safety included). The
+goals and the measured figures are in docs/onboard.md (Benchmark).
 
     python benches/bench_daemon_loop.py [--cycles 10000] [--realtime-s 60] [--policy pursuit|FILE]
 """

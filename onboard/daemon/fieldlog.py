@@ -86,6 +86,13 @@ class KobukiStatus:
     age_s: float  # the packet's age, on the driver's own clock
     alive: bool  # the link is alive (valid packets lately)
 
+    @classmethod
+    def from_sensors(cls, sensors, *, age_s: float, alive: bool) -> KobukiStatus:
+        """From the driver's kobuki.protocol.BasicSensorData, received ``age_s`` ago."""
+        s = sensors
+        power = (s.battery_v, s.charger, s.overcurrent)
+        return cls(s.bumper, s.cliff, s.wheel_drop, s.buttons, *power, age_s=age_s, alive=alive)
+
 
 @dataclass(frozen=True)
 class StageTimings:
@@ -132,7 +139,7 @@ class CycleRecord:
     pair: CurrentPair | None
     theta: float | None  # heading error to the pair's midpoint (positive: midpoint to the right)
     reward: float  # the simulator's reward for this state
-    nearest: float | None  # distance to the nearest detected marker (None: none detected)
+    nearest: float | None  # distance to the nearest detected marker; inf (logged as null) with none
     w_policy: float  # the policy's angular velocity
     v: float  # forward speed sent, m/s
     w: float  # angular velocity sent (the policy's, scaled with the speed)

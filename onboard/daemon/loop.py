@@ -344,18 +344,9 @@ class Daemon:
     def _kobuki_status(self, feedback) -> KobukiStatus | None:
         if feedback is None:
             return None
-        record, t_received = feedback
-        return KobukiStatus(
-            bumper=record.bumper,
-            cliff=record.cliff,
-            wheel_drop=record.wheel_drop,
-            buttons=record.buttons,
-            battery_v=record.battery_v,
-            charger=record.charger,
-            overcurrent=record.overcurrent,
-            age_s=self.driver.clock() - t_received,  # on the driver's own clock
-            alive=bool(self.driver.alive),
-        )
+        sensors, t_received = feedback
+        age_s = self.driver.clock() - t_received  # on the driver's own clock
+        return KobukiStatus.from_sensors(sensors, age_s=age_s, alive=bool(self.driver.alive))
 
     def _odometry(self) -> list[float] | None:
         odometry = self.driver.odometry

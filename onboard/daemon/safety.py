@@ -28,7 +28,7 @@ The finish rule. On a closed track (the ovals) the finish marker stands 3 units 
 pair, which is just ahead of the start: it is in view from the start pose. So when the track's number
 of pairs is known (``SafetyLimits.track_pairs``), the finish marker counts only once the run has had
 one of the track's last pairs in view (both its markers in one frame, see
-``daemon.highest_pair_in_view``): a pair >= pairs - FINISH_MARGIN_PAIRS (pair k is ids 2k-1 and 2k).
+``runs.highest_pair_in_view``): a pair >= pairs - FINISH_MARGIN_PAIRS (pair k is ids 2k-1 and 2k).
 Before that a visible id 0 is ignored: no stop (the state never contains it). The
 pairs *in view* count, not the daemon's current pair (the lowest visible ids): at the end of a lap
 the next lap's pairs 1 and 2 come into view ahead and become the current pair before the finish
@@ -55,21 +55,6 @@ BUTTON_DISARM = 0x02  # B1
 # The finish counts once a pair >= pairs - FINISH_MARGIN_PAIRS was in view: the last pairs may be
 # missed (occluded, too close to the frame's edge), the pairs before them are in view for many cycles.
 FINISH_MARGIN_PAIRS = 3
-
-# Reasons, most urgent first (see the module docstring).
-HAZARD_REASONS = (
-    "policy_error",
-    "link_lost",
-    "bumper",
-    "cliff",
-    "wheel_drop",
-    "camera_lost",
-    "frame_size",
-    "stale_frame",
-    "finish",
-    "proximity",
-    "no_pair",
-)
 
 
 @dataclass(frozen=True)

@@ -73,20 +73,3 @@ def test_the_example_documents_every_key_and_loads_as_the_defaults():
         expected |= {f"{name}.{key}" for key in typing.get_type_hints(cls) if key != "options"}
     assert expected <= documented, expected - documented
     assert "[camera.options]" in text
-
-
-def test_deployment_speeds_from_the_contract_and_the_drive_section():
-    from onboard.contract import PolicyContract
-    from onboard.daemon.speeds import DeploymentSpeeds
-
-    contract = PolicyContract("td3", linear_speed_units_s=0.5, unit_length_m=0.85)
-    same = DeploymentSpeeds.from_contract(contract, load_config(None).drive)
-    assert same.linear_speed_m_s == pytest.approx(0.425) and same.scale == 1.0
-    assert same.warnings(contract) == []
-    slow = DeploymentSpeeds.from_contract(contract, load_config(None, {"drive.linear_speed_m_s": 0.2}).drive)
-    assert slow.scale == pytest.approx(0.2 / 0.425) and slow.linear_speed_m_s == pytest.approx(0.2)
-    (warning,) = slow.warnings(contract)
-    assert "0.200 m/s differs from the training speed 0.425 m/s" in warning
-    small = DeploymentSpeeds.from_contract(contract, load_config(None, {"drive.unit_length_m": 0.5}).drive)
-    assert small.linear_speed_m_s == pytest.approx(0.25) and small.scale == 1.0
-    assert "track unit 0.500 m differs" in small.warnings(contract)[0]

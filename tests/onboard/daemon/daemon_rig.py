@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from collections.abc import Callable
@@ -13,7 +14,16 @@ from onboard.camera.intrinsics import D435_640X480
 from onboard.clocks import VirtualClock
 from onboard.config import load_config
 from onboard.control.policy import load_policy
-from onboard.daemon.fieldlog import find_logs, read_log
+from onboard.daemon.fieldlog import (
+    CurrentPair,
+    CycleRecord,
+    FrameStamp,
+    KobukiStatus,
+    SafetyStatus,
+    StageTimings,
+    find_logs,
+    read_log,
+)
 from onboard.daemon.loop import Daemon
 
 SCENE_POSES = {
@@ -154,3 +164,30 @@ class Rig:
 
     def logs(self):
         return [read_log(p) for p in find_logs([self.log_dir])]
+
+
+def cycle_record(i: int = 1, **changes) -> CycleRecord:
+    """A cycle as the daemon records it: a pair in view, feedback from the base, moving."""
+    record = CycleRecord(
+        i=i,
+        n=i + 2,
+        t=0.2 * i,
+        late_s=0.001,
+        frame=FrameStamp(seq=7, t=0.19, age_s=0.011),
+        frame_error=None,
+        detections=[(5, -0.4, 1.5), (6, 0.4, 1.5)],
+        state=[-0.4, 1.5, 0.4, 1.5] + [0.0, 10.0] * 4,
+        pair=CurrentPair(left=5, right=6, index=3),
+        theta=0.0,
+        reward=10.0,
+        nearest=1.55,
+        w_policy=0.1,
+        v=0.425,
+        w=0.1,
+        command=(425, 4250),
+        kobuki=KobukiStatus(0, 0, 0, 0, 16.2, 0, 0, age_s=0.004, alive=True),
+        odom=[0.1, 0.0, 0.01, 0.425, 0.1],
+        timing_ms=StageTimings(0.01, 4.0, 0.1, 0.2, 0.3, 4.61, 4.5),
+        safety=SafetyStatus("armed", move=True, no_pair=0, highest_seen=9, stop=None, pressed=0),
+    )
+    return dataclasses.replace(record, **changes)

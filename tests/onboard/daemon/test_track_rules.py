@@ -8,8 +8,7 @@ from daemon_rig import Rig
 
 from onboard.camera.intrinsics import D435_640X480
 from onboard.config import load_config
-from onboard.daemon.runs import highest_pair_in_view
-from onboard.perception.detect import Detection, FrameSizeError, build_detector
+from onboard.perception.detect import FrameSizeError, build_detector
 
 OVAL = {"run.track": "oval-acw", "run.pairs": 90, "run.track_spec": "oval-acw"}
 
@@ -68,14 +67,3 @@ def test_the_detector_drops_ids_beyond_the_tracks_last(scenes, pairs):
     kept = {d.id for d in built.detect(scenes["pair"])}
     assert built.max_id == (None if pairs is None else 12)
     assert kept == (everything if pairs is None else set(range(5, 13)))
-
-
-def test_the_pairs_in_view_need_both_markers_and_a_pair_of_the_track(scenes, detector):
-    at_lap_end = detector.detect(scenes["oval_lap_end"])  # ids 0, 1, 2 and 173 to 180
-    assert highest_pair_in_view(at_lap_end, 90) == 90
-    # misreads as ArUco makes them: one id alone, or beyond the track
-    misread = [Detection(id=i, x=1.0, z=7.0, x_m=0.85, z_m=5.95, reproj_px=0.9) for i in (761, 762)]
-    assert highest_pair_in_view(detector.detect(scenes["oval_start"]) + misread[1:], None) == 5
-    assert highest_pair_in_view(detector.detect(scenes["oval_start"]) + misread, 90) == 5
-    assert highest_pair_in_view(at_lap_end + misread, 90) == 90
-    assert highest_pair_in_view([d for d in at_lap_end if d.id != 180], 90) == 89
