@@ -1,1 +1,1 @@
-"""The `racer kobuki` command: one module per subcommand, each with `add_arguments` and `run`."""
+"""The `racer kobuki` command (kobuki/cli/kobuki.py): its argument parser and run."""

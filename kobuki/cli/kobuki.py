@@ -30,30 +30,32 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     emulate.set_defaults(handler=_emulate)
 
-    def with_port(name: str, help_text: str) -> argparse.ArgumentParser:
-        action = actions.add_parser(name, help=help_text, description=help_text)
-        action.add_argument("--port", default=DEFAULT_PORT, help=f"serial port (default {DEFAULT_PORT})")
-        return action
-
-    info = with_port("info", "print hardware and firmware versions, UDID and battery")
+    info = _with_port(actions, "info", "print hardware and firmware versions, UDID and battery")
     info.set_defaults(handler=_info)
 
-    monitor = with_port("monitor", "print decoded feedback, one line per packet")
+    monitor = _with_port(actions, "monitor", "print decoded feedback, one line per packet")
     monitor.add_argument("--count", type=int, metavar="N", help="exit after N packets")
     monitor.add_argument(
         "--json", action="store_true", help="one JSON object per packet, keyed by sub-payload"
     )
     monitor.set_defaults(handler=_monitor)
 
-    stop = with_port("stop", "send zero velocity (several times) and exit")
+    stop = _with_port(actions, "stop", "send zero velocity (several times) and exit")
     stop.add_argument("--repeat", type=int, default=5, help="how many zero commands, 20 ms apart (default 5)")
     stop.set_defaults(handler=_stop)
 
-    drive = with_port("drive", "drive at (v, w) for some seconds, then stop")
+    drive = _with_port(actions, "drive", "drive at (v, w) for some seconds, then stop")
     drive.add_argument("--v", type=float, required=True, metavar="M_PER_S", help="linear velocity, m/s")
     drive.add_argument("--w", type=float, default=0.0, metavar="RAD_PER_S", help="angular velocity, rad/s")
     drive.add_argument("--seconds", type=float, required=True, metavar="S", help="how long to drive")
     drive.set_defaults(handler=_drive)
+
+
+def _with_port(actions, name: str, help_text: str) -> argparse.ArgumentParser:
+    """An action that talks to a base: it takes --port."""
+    action = actions.add_parser(name, help=help_text, description=help_text)
+    action.add_argument("--port", default=DEFAULT_PORT, help=f"serial port (default {DEFAULT_PORT})")
+    return action
 
 
 def run(args: argparse.Namespace) -> int:

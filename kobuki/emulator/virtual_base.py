@@ -62,20 +62,18 @@ class KobukiEmulator:
         none (the wheels jump to the commanded speed), or explicit AccelerationLimits."""
         self.link = link
         self.stepped = stepped
-        if accel_limits is True:
-            accel_limits = AccelerationLimits()
-        self._motion = RobotMotion(accel_limits or None)
         self._clock = clock
+        self._motion = RobotMotion(AccelerationLimits() if accel_limits is True else accel_limits or None)
         self.hardware_version = hardware_version
         self.firmware_version = firmware_version
         self.udid = udid
         self.battery_v = battery_v
 
-        self._lock = threading.RLock()
         self._master_fd: int | None = None
         self._slave_fd: int | None = None
         self._slave_path: str | None = None
         self._parser = p.StreamParser()
+        self._lock = threading.RLock()
         self._thread: threading.Thread | None = None
         self._closing = threading.Event()
 
