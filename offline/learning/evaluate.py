@@ -32,6 +32,7 @@ from __future__ import annotations
 import dataclasses
 import sys
 from dataclasses import dataclass, field
+from functools import partial
 
 import numpy as np
 
@@ -169,7 +170,7 @@ def run_batch(policy, episodes: list[Episode], *, noise: bool, condition: Condit
 
 def camera_for(condition: Condition):
     """The condition's camera preset with its detection noise and dropout replaced where given."""
-    from offline.world.sim import camera_model
+    from offline.world.camera import camera_model
 
     camera = camera_model(condition.camera)
     changes = {}
@@ -202,6 +203,78 @@ def group_by(rows: list[dict], *keys: str) -> dict[tuple, list[dict]]:
     return groups
 
 
+def finishes_per_start(rows: list[dict]) -> dict[str, int]:
+    return {s: sum(r["finished"] for r in rows if r["start"] == s) for s in STARTS}
+
+
+@dataclass
+class Batches:
+    """Runs the batches of one evaluation: its policy and step limit, and a distinct seed for each batch,
+    drawn in the order the batches run (so results are fixed for a --seed)."""
+
+    policy: object  # a Policy of onboard/control/policy.py, or the pursuit baseline
+    max_steps: int
+    seed: int
+
+    def __post_init__(self):
+        self._seeds = iter(range(self.seed * 1000, self.seed * 1000 + 1000))
+
+    def run(self, episodes: list[Episode], noise: bool, condition: Condition, desc: str) -> list[dict]:
+        return run_batch(self.policy, episodes, noise=noise, condition=condition, seed=next(self._seeds),
+                         max_steps=self.max_steps, desc=desc)
+
+
+def segments_groups(batches: Batches, label: str, noise: bool, condition: Condition,
+                    runs: int) -> dict[str, dict]:
+    """The 169 segment tracks from the centre, all and split by turn direction."""
+    episodes = [Episode(s, "C", {"direction": turn_direction(s)}) for s in segment_specs()
+                for _ in range(runs)]
+    rows = batches.run(episodes, noise, condition, f"segments, {label}")
+    groups = {label: summarise(rows)}
+    for direction in ("left", "right"):
+        groups[f"{label}, turning {direction}"] = summarise([r for r in rows if r["direction"] == direction])
+    return groups
+
+
+def oval_groups(batches: Batches, label: str, noise: bool, condition: Condition,
+                runs: int) -> dict[str, dict]:
+    """Both ovals from every start, each with its finishes per start, and their total."""
+    episodes = [Episode(spec, start, {"direction": name}) for name, spec in OVAL_SPECS.items()
+                for start in STARTS for _ in range(runs)]
+    rows = batches.run(episodes, noise, condition, f"oval, {label}")
+    groups = {}
+    for name in OVAL_SPECS:
+        mine = [r for r in rows if r["direction"] == name]
+        groups[f"{label}, {name}"] = summarise(mine) | {"finishes_per_start": finishes_per_start(mine)}
+    groups[f"{label}, total"] = summarise(rows)
+    return groups
+
+
+def stress_groups(batches: Batches, label: str, noise: bool, condition: Condition,
+                  runs: int) -> dict[str, dict]:
+    """One batch per STRESS row, its condition overrides applied to `condition`."""
+    groups = {}
+    for name, specs, starts, overrides in STRESS:
+        cond = dataclasses.replace(condition, **overrides)
+        chosen = specs if specs is not None else segment_specs()
+        episodes = [Episode(s, start) for s in chosen for start in starts for _ in range(runs)]
+        rows = batches.run(episodes, noise, cond, f"stress: {name}, {label}")
+        groups[f"{label}, {name}"] = summarise(rows) | {"condition": cond.label()}
+    return groups
+
+
+def track_groups(batches: Batches, label: str, noise: bool, condition: Condition, runs: int, *,
+                 tracks: list[str]) -> dict[str, dict]:
+    """Each --track spec from every start, with its finishes per start."""
+    episodes = [Episode(s, start, {"track": s}) for s in tracks for start in STARTS for _ in range(runs)]
+    rows = batches.run(episodes, noise, condition, f"tracks, {label}")
+    return {f"{label}, {spec}": summarise(mine) | {"finishes_per_start": finishes_per_start(mine)}
+            for (spec,), mine in group_by(rows, "track").items()}
+
+
+SUITE_GROUPS = {"segments": segments_groups, "oval": oval_groups, "stress": stress_groups}
+
+
 def evaluate(policy_name: str, *, suites: list[str], tracks: list[str], noise: str = "both",
              condition: Condition = Condition(), runs: int | None = None, seed: int = 0,
              max_steps: int = 2000) -> dict:
@@ -214,50 +287,13 @@ def evaluate(policy_name: str, *, suites: list[str], tracks: list[str], noise: s
                      "max_steps": max_steps},
         "suites": {},
     }
-    batch_seed = iter(range(seed * 1000, seed * 1000 + 1000))  # one distinct seed per batch, fixed order
-
-    def batch(episodes, noise_on, cond=condition, desc=""):
-        return run_batch(policy, episodes, noise=noise_on, condition=cond, seed=next(batch_seed),
-                         max_steps=max_steps, desc=desc)
-
+    batches = Batches(policy, max_steps, seed)
     for suite in suites:
         n_runs = runs if runs is not None else DEFAULT_RUNS[suite]
+        suite_groups = partial(track_groups, tracks=tracks) if suite == "track" else SUITE_GROUPS[suite]
         groups = {}
         for noise_on in NOISE_SETTINGS[noise]:
-            label = NOISE_LABEL[noise_on]
-            if suite == "segments":
-                episodes = [Episode(s, "C", {"direction": turn_direction(s)}) for s in segment_specs()
-                            for _ in range(n_runs)]
-                rows = batch(episodes, noise_on, desc=f"segments, {label}")
-                groups[label] = summarise(rows)
-                for direction in ("left", "right"):
-                    groups[f"{label}, turning {direction}"] = summarise(
-                        [r for r in rows if r["direction"] == direction])
-            elif suite == "oval":
-                episodes = [Episode(spec, start, {"direction": name}) for name, spec in OVAL_SPECS.items()
-                            for start in STARTS for _ in range(n_runs)]
-                rows = batch(episodes, noise_on, desc=f"oval, {label}")
-                for name in OVAL_SPECS:
-                    mine = [r for r in rows if r["direction"] == name]
-                    groups[f"{label}, {name}"] = summarise(mine) | {
-                        "finishes_per_start": {s: sum(r["finished"] for r in mine if r["start"] == s)
-                                               for s in STARTS}}
-                groups[f"{label}, total"] = summarise(rows)
-            elif suite == "stress":
-                for name, specs, starts, overrides in STRESS:
-                    cond = dataclasses.replace(condition, **overrides)
-                    chosen = specs if specs is not None else segment_specs()
-                    episodes = [Episode(s, start) for s in chosen for start in starts for _ in range(n_runs)]
-                    rows = batch(episodes, noise_on, cond, desc=f"stress: {name}, {label}")
-                    groups[f"{label}, {name}"] = summarise(rows) | {"condition": cond.label()}
-            elif suite == "track":
-                episodes = [Episode(s, start, {"track": s}) for s in tracks for start in STARTS
-                            for _ in range(n_runs)]
-                rows = batch(episodes, noise_on, desc=f"tracks, {label}")
-                for (spec,), mine in group_by(rows, "track").items():
-                    groups[f"{label}, {spec}"] = summarise(mine) | {
-                        "finishes_per_start": {s: sum(r["finished"] for r in mine if r["start"] == s)
-                                               for s in STARTS}}
+            groups |= suite_groups(batches, NOISE_LABEL[noise_on], noise_on, condition, n_runs)
         result["suites"][suite] = {"runs": n_runs, "groups": groups}
     return result
 
