@@ -36,6 +36,7 @@ class BasicSensorData(Record, id=1, name="basic_sensor_data", format="<HBBBHHbbB
     WHEEL_DROP_RIGHT, WHEEL_DROP_LEFT = 0x01, 0x02
     CLIFF_RIGHT, CLIFF_CENTRE, CLIFF_LEFT = 0x01, 0x02, 0x04
     DISCHARGING, DOCKING_CHARGED, DOCKING_CHARGING, ADAPTER_CHARGED, ADAPTER_CHARGING = 0, 2, 6, 18, 22
+
     timestamp_ms: int  # wraps at 65536
     bumper: int
     wheel_drop: int
