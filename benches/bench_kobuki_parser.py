@@ -1,7 +1,7 @@
 """Kobuki stream parser throughput (MB/s) and decode cost per packet, pure Python.
 
-Run: python benches/bench_kobuki_parser.py
-The base sends about 4 KB/s (77-83 byte packets at 50 Hz); the goal is >= 5 MB/s for replaying captures.
+Run: python benches/bench_kobuki_parser.py. The goal (fast enough to replay captures) and the figures
+measured are in docs/kobuki.md, "Benchmark".
 """
 
 from __future__ import annotations
