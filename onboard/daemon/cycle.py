@@ -41,12 +41,14 @@ class Perception:
 
 @dataclass(frozen=True)
 class Decision:
-    """What a cycle decided: the policy's angular velocity and the safety machine's verdict on moving."""
+    """What a cycle decided: the policy's angular velocity, the safety machine's verdict, what to send."""
 
     w_policy_rad_s: float  # 0 when the policy failed
     inputs: safety.SafetyInputs
     verdict: safety.Verdict
     feedback: tuple | None  # the driver's newest (BasicSensorData, received at, driver clock s)
+    v_m_s: float  # the velocity to send: forward, m/s
+    w_rad_s: float  # angular, rad/s (0, 0 unless the verdict lets the base move)
 
 
 class Stopwatch:

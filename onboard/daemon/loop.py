@@ -44,9 +44,16 @@ from onboard.clocks import Clock, MonotonicClock
 from onboard.config import DaemonConfig
 from onboard.daemon import safety
 from onboard.daemon.cycle import Decision, Perception, Stopwatch
-from onboard.daemon.fieldlog import CurrentPair, CycleRecord, FrameStamp, KobukiStatus, SafetyStatus
+from onboard.daemon.fieldlog import (
+    CurrentPair,
+    CycleRecord,
+    FrameStamp,
+    KobukiStatus,
+    SafetyStatus,
+    StageTimings,
+)
 from onboard.daemon.notify import Notifier
-from onboard.daemon.runs import Run, highest_pair_in_view, pair_index, run_header
+from onboard.daemon.runs import Run, finish_rule_warnings, highest_pair_in_view, pair_index, run_header
 from onboard.daemon.speeds import DeploymentSpeeds
 from onboard.errors import RacerError
 from onboard.perception.detect import Detection, FrameSizeError
@@ -97,17 +104,10 @@ class Daemon:
         contract = policy.contract
         self.period_s = 1.0 / contract.control_rate_hz
         self.speeds = DeploymentSpeeds.from_contract(contract, config.drive)
-        self.warnings = self.speeds.warnings(contract)
+        self.warnings = self.speeds.warnings(contract) + finish_rule_warnings(config.run)
         for note in self.warnings:
             log.warning(note)
         self.limits = safety.SafetyLimits(period_s=self.period_s, track_pairs=config.run.pairs)
-        if config.run.pairs is None and config.run.track_spec is not None:
-            # onboard/ cannot build a track spec (offline/world/track.py): the pair count must be given.
-            self.warnings.append(
-                "run.track_spec without run.pairs: the finish marker counts on sight (set run.pairs on a "
-                "closed track, whose finish marker is in view from the start)"
-            )
-            log.warning(self.warnings[-1])
         self.safety = safety.initial_state(autostart=config.run.autostart)
         self.result = DaemonResult()
         self._run: Run | None = None
@@ -230,7 +230,7 @@ class Daemon:
         return seen
 
     def decide(self, seen: Perception, watch: Stopwatch) -> Decision:
-        """The policy's angular velocity, then the safety machine on it, the sensors and the buttons."""
+        """The policy's w, the safety machine's verdict on it, the sensors and the buttons; what to send."""
         w_policy, policy_error = self._policy_w(seen.state, seen.theta, seen.has_pair)
         watch.lap("policy")
         feedback = self.driver.latest("basic_sensor_data")
@@ -253,24 +253,24 @@ class Daemon:
         )
         verdict = safety.evaluate(self.safety, inputs, self.limits)
         self.safety = verdict.state
-        return Decision(w_policy, inputs, verdict, feedback)
+        if not verdict.move:
+            return Decision(w_policy, inputs, verdict, feedback, v_m_s=0.0, w_rad_s=0.0)
+        v, w = self.speeds.linear_speed_m_s, w_policy * self.speeds.scale
+        return Decision(w_policy, inputs, verdict, feedback, v_m_s=v, w_rad_s=w)
 
     def act(self, scheduled_t: float, seen: Perception, decision: Decision, watch: Stopwatch) -> CycleRecord:
-        """Command the base as decided, start or end the run, log the cycle; returns its record."""
+        """Send the decided velocity (or stop the base), start or end the run, log the cycle; its record."""
         verdict = decision.verdict
         if verdict.move:
-            v = self.speeds.linear_speed_m_s
-            w = decision.w_policy_rad_s * self.speeds.scale
-            self.driver.set_velocity(v, w)
+            self.driver.set_velocity(decision.v_m_s, decision.w_rad_s)
         else:
-            v = w = 0.0
             self.driver.stop()
         watch.lap("command")
         timings = watch.timings()
         self.result.cycles += 1
         if verdict.armed_now:
             self._start_run(scheduled_t)
-        record = self._record(scheduled_t, seen, decision, v, w, timings)
+        record = self._record(scheduled_t, seen, decision, timings)
         self._last_record = record
         if self._run is not None:
             self._run.record(record)
@@ -283,9 +283,9 @@ class Daemon:
         return record
 
     def _record(
-        self, scheduled_t: float, seen: Perception, decision: Decision, v: float, w: float, timings
+        self, scheduled_t: float, seen: Perception, decision: Decision, timings: StageTimings
     ) -> CycleRecord:
-        """The cycle's record: what it saw and decided, what it sent (v m/s, w rad/s), what it cost."""
+        """The cycle's record: what it saw, decided and sent, and what it cost."""
         frame = seen.frame
         return CycleRecord(
             i=None if self._run is None else self._run.cycles + 1,
@@ -301,8 +301,8 @@ class Daemon:
             reward=seen.reward,
             nearest=seen.nearest_units,
             w_policy=decision.w_policy_rad_s,
-            v=v,
-            w=w,
+            v=decision.v_m_s,
+            w=decision.w_rad_s,
             command=self.driver.last_command,
             kobuki=self._kobuki_status(decision.feedback),
             odom=self._odometry(),

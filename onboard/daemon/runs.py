@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from onboard import contract as C
-from onboard.config import DaemonConfig
+from onboard.config import DaemonConfig, RunConfig
 from onboard.daemon.fieldlog import CycleRecord, FieldLogWriter
 from onboard.daemon.speeds import DeploymentSpeeds
 
@@ -37,6 +37,19 @@ def highest_pair_in_view(detections, pairs: int | None = None) -> int:
     ids = {int(d.id) for d in detections}
     complete = (right // 2 for right in ids if right > C.FINISH_ID and right % 2 == 0 and right - 1 in ids)
     return max((k for k in complete if pairs is None or k <= pairs), default=0)
+
+
+def finish_rule_warnings(run: RunConfig) -> list[str]:
+    """What the [run] section leaves the finish rule without: the pair count of a track given by its spec.
+
+    onboard/ cannot build a track from its spec (offline/world/track.py), so the count must be given.
+    """
+    if run.pairs is None and run.track_spec is not None:
+        return [
+            "run.track_spec without run.pairs: the finish marker counts on sight (set run.pairs on a "
+            "closed track, whose finish marker is in view from the start)"
+        ]
+    return []
 
 
 @dataclass

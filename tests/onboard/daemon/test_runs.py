@@ -9,7 +9,7 @@ from onboard import contract as C
 from onboard.config import load_config
 from onboard.control.policy import load_policy
 from onboard.daemon.fieldlog import SafetyStatus, read_log
-from onboard.daemon.runs import Run, highest_pair_in_view, pair_index, run_header
+from onboard.daemon.runs import Run, finish_rule_warnings, highest_pair_in_view, pair_index, run_header
 from onboard.daemon.speeds import DeploymentSpeeds
 from onboard.perception.detect import Detection
 
@@ -31,6 +31,13 @@ def test_the_pairs_in_view_need_both_markers_and_a_pair_of_the_track(scenes, det
     assert highest_pair_in_view(detector.detect(scenes["oval_start"]) + misread, 90) == 5
     assert highest_pair_in_view(at_lap_end + misread, 90) == 90
     assert highest_pair_in_view([d for d in at_lap_end if d.id != 180], 90) == 89
+
+
+def test_a_track_spec_without_a_pair_count_is_warned_of():
+    (warning,) = finish_rule_warnings(load_config(None, {"run.track_spec": "oval-acw"}).run)
+    assert "run.track_spec without run.pairs" in warning
+    assert finish_rule_warnings(load_config(None, {"run.track_spec": "oval-acw", "run.pairs": 90}).run) == []
+    assert finish_rule_warnings(load_config(None).run) == []
 
 
 def test_a_run_counts_its_cycles_and_closes_with_its_progress(tmp_path):
