@@ -1,5 +1,6 @@
 """The world of software in the loop: the robot's true pose from the Kobuki emulator, the virtual
-clock that advances it, and the simulator's window and crash rule applied to it.
+clock that advances it, and the simulator's centre-line following, world window and crash rule
+(offline/world/centerline.py, offline/world/rules.py) applied to it.
 
 How the world keeps the serial line deterministic is told in offline/sil/session.py's docstring.
 """
@@ -14,6 +15,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from kobuki.emulator import FEEDBACK_PERIOD_S as EMULATOR_FEEDBACK_PERIOD_S
+from offline.world.camera import CameraModel
+from offline.world.centerline import near_pieces, pairs_passed, project
+from offline.world.rules import crash_rule, world_window
 from onboard import contract as C
 from onboard.clocks import VirtualClock
 
@@ -28,10 +32,11 @@ HANDOVER_POLL_S = 0.0002
 SAME_INSTANT_S = 1e-9
 
 
-# --- the clock --------------------------------------------------------------------------------------
 # --- the world --------------------------------------------------------------------------------------
 BUMPER_CENTRE = 0x02  # Kobuki basic sensor data bumper bits: 0x01 right, 0x02 centre, 0x04 left
-_FOLLOW_WINDOW = np.arange(-2, 6)  # centre-line pieces searched around the robot's last one
+# Centre-line pieces searched around the robot's last one: wider than the simulator's, as a control
+# cycle covers more than one simulator step at a speed scale above 1.
+PIECE_SEARCH = np.arange(-2, 6)
 
 
 @dataclass(frozen=True)
@@ -54,17 +59,13 @@ class World:
     once per step. At both ends it hands over with the driver (module docstring); ``driver`` is None
     until the driver is open.
 
-    Like the simulator (offline/world/sim.py), the robot only meets the stretch of track from WORLD_BEHIND
-    units behind to the camera's range + WORLD_AHEAD ahead of its arc length: on a closed track (the
-    ovals) the lap's last pairs and the finish marker lie over the start and must not be seen, or
-    touched, before the end of the lap.
+    As in the simulator, the robot only meets the markers of its world window (offline/world/rules.py):
+    on a closed track (the ovals) the lap's last pairs and the finish marker lie over the start and
+    must not be seen, or touched, before the end of the lap.
     """
 
     def __init__(self, track, emulator, clock: VirtualClock, *, start: str = "C",
                  unit_length_m: float = C.UNIT_LENGTH_M, camera_range_units: float | None = None):
-        from offline.world.sim import WORLD_AHEAD, WORLD_BEHIND, CameraModel
-        from offline.world.track import CENTERLINE_STEP
-
         if camera_range_units is None:  # the simulated camera's depth range (the paper's Gazebo clip)
             camera_range_units = CameraModel().max_range
 
@@ -78,14 +79,8 @@ class World:
         self.on_advance: Callable[[World], None] | None = None  # called at the end of every advance
         self._events: list[tuple[float, int, Callable[[], None]]] = []
         self.handover_timeouts = 0  # hand-overs that waited in vain (faults on the line)
-        # Arc length of every marker along the centre line (finish: the track's end), for the window.
-        self._marker_s = np.append(np.repeat(track.pair_s, 2), track.length)
-        # The simulator's reach, measured from the robot's centre-line vertex (hence one vertex step).
-        self._behind, self._ahead = WORLD_BEHIND, CENTERLINE_STEP + camera_range_units + WORLD_AHEAD
-        self._line_a = track.centerline[:-1]
-        self._line_ab = np.diff(track.centerline, axis=0)
-        self._line_len2 = np.maximum(np.einsum("ij,ij->i", self._line_ab, self._line_ab), 1e-18)
-        self._vertex = 0
+        self._window_lo, self._window_hi = world_window(track, camera_range_units)
+        self._vertex = 0  # the robot's centre-line piece
         self.s = 0.0  # the robot's arc length along the centre line, units
         x, y, yaw = track.start_pose(start)
         emulator.set_pose(x * unit_length_m, y * unit_length_m, yaw)
@@ -102,14 +97,13 @@ class World:
 
     def progress(self) -> float:
         """Fraction of the track's pair midpoints passed (0..1), from the arc length as the simulator."""
-        return float(self.track.progress_at(self.s))
+        track = self.track
+        passed = pairs_passed(track.passed_at_piece, track.next_pair_s, self._vertex, self.s)
+        return float(passed / track.num_pairs)
 
     def window(self) -> slice:
         """The markers that exist for the robot now (indices into the track's marker arrays)."""
-        vertex_s = float(self.track.centerline_s[self._vertex])
-        lo = np.searchsorted(self._marker_s, vertex_s - self._behind, side="left")
-        hi = np.searchsorted(self._marker_s, vertex_s + self._ahead, side="right")
-        return slice(int(lo), int(hi))
+        return slice(int(self._window_lo[self._vertex]), int(self._window_hi[self._vertex]))
 
     def schedule(self, t: float, action: Callable[[], None]) -> None:
         """Run ``action`` when virtual time reaches ``t`` (s), e.g. a fault of a drill."""
@@ -155,26 +149,23 @@ class World:
             self.on_advance(self)
 
     def _follow_centerline(self, pose) -> None:
-        """The nearest centre-line piece, searched near the last one (as offline/world/sim.py does)."""
-        pieces = np.clip(self._vertex + _FOLLOW_WINDOW, 0, len(self._line_a) - 1)
-        a, ab, len2 = self._line_a[pieces], self._line_ab[pieces], self._line_len2[pieces]
-        rel = np.asarray(pose[:2]) - a
-        t = np.clip(np.einsum("ij,ij->i", rel, ab) / len2, 0.0, 1.0)
-        d2 = np.sum((rel - t[:, None] * ab) ** 2, axis=1)
-        best = int(np.argmin(d2))
-        self._vertex = int(pieces[best])
-        self.s = float(self.track.centerline_s[self._vertex] + t[best] * math.sqrt(len2[best]))
+        """The nearest centre-line piece, searched near the last one, and the arc length there."""
+        last = self.track.pieces.shape[1] - 1
+        candidates = near_pieces(PIECE_SEARCH, np.array([self._vertex]), 0, last)
+        piece, s, _ = project(self.track.pieces, candidates, np.array([pose[0]]), np.array([pose[1]]))
+        self._vertex, self.s = int(piece[0]), float(s[0])
 
     def _check_crash(self, pose) -> None:
-        """The simulator's rule: true distance <= CRASH_DISTANCE_UNITS to any existing marker."""
+        """The simulator's crash rule over the markers of the robot's window."""
         window = self.window()
-        distance = np.hypot(*(self.track.marker_xy[window] - np.asarray(pose[:2])).T)
-        if distance.size == 0:
+        offset = self.track.marker_xy[window] - np.asarray(pose[:2])
+        if len(offset) == 0:
             return
-        nearest = int(np.argmin(distance))
-        if distance[nearest] <= C.CRASH_DISTANCE_UNITS:
-            marker = int(self.track.marker_ids[window][nearest])
-            self.crash = Crash(self.clock.now(), marker, float(distance[nearest]))
+        distance2 = offset[:, 0] * offset[:, 0] + offset[:, 1] * offset[:, 1]
+        nearest, nearest2, crashed = crash_rule(distance2[:, None])
+        if crashed[0]:
+            marker = int(self.track.marker_ids[window][nearest[0]])
+            self.crash = Crash(self.clock.now(), marker, math.sqrt(nearest2[0]))
             self.emulator.set_bumper(BUMPER_CENTRE)
 
     # hand-overs with the driver's threads
@@ -212,6 +203,3 @@ class World:
                 self.handover_timeouts += 1
                 return
             time.sleep(HANDOVER_POLL_S)
-
-
-# --- the camera -------------------------------------------------------------------------------------

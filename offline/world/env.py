@@ -10,10 +10,19 @@
   ParallelBatchSim), which pays at large N on a machine with W free cores. Close it with
   ``envs.close()``.
 
-Observation: Box (12,) float32, (x, z) of the 6 markers nearest in z, bounds from onboard/contract.py.
-Reward: a Python float; terminated / truncated Python bools; info holds Python scalars: finished,
-crashed, lost, progress, deviation, has_pair, theta, episode_steps, episode_reward. The single envs'
-reset info holds has_pair and theta of the first observation (what the pursuit baseline steers by).
+Observation: Box (12,) float32, (x, z) in camera axes (track units, x to the right) of the 6 markers
+nearest in z, ascending z, the finish marker left out, missing ones (0, 10); bounds from
+onboard/contract.py.
+Reward: 10 cos(6 theta) clipped at 0, theta the heading error to the midpoint of the marker pair in
+view (rad); 0 without a pair.
+Episode ends: terminated when the finish marker is detected (finished), when the robot comes within
+0.5 units of a marker (crashed, contract.CRASH_DISTANCE_UNITS) or after 10 steps in a row without a
+pair (lost, contract.PAIR_WATCHDOG_STEPS); truncated after max_steps (2000). A step is 0.2 s at
+0.5 units/s (offline/world/sim.py tells the step's physics).
+Types: the reward a Python float; terminated / truncated Python bools; info holds Python scalars:
+finished, crashed, lost, progress, deviation, has_pair, theta, episode_steps, episode_reward. The
+single envs' reset info holds has_pair and theta of the first observation (what the pursuit baseline
+steers by).
 
 Constructor keywords (both): track (a spec, a list of specs of which each episode races a random
 one, or None for two random segments per episode), noise (track noise), camera (preset name or

@@ -6,10 +6,9 @@ contiguous shards, each owned by a BatchSim in its own process: shard 0 in the c
 1..W-1 in W-1 worker processes. A step writes the actions into shared memory, wakes every worker
 through its pipe, steps shard 0, and waits for each worker to have written its rows of the results
 into a shared output block; it costs the slowest shard's step plus the synchronisation. Stepping
-shard 0 in the caller instead of in a third process keeps W busy processes on W cores (at N = 4096 on
-the quiet 2-core machine 1.0-1.3 M env-steps/s against 0.84-1.04 M, paired runs). Pipes, because a round
-trip measured cheapest (72 us to two workers and back on the quiet machine; events 190 us, a Barrier
-410 us) and a dead worker reads as end of file instead of a hang.
+shard 0 in the caller instead of in a third process keeps W busy processes on W cores. Pipes, because
+a round trip measured cheapest and a dead worker reads as end of file instead of a hang (the figures
+are in docs/simulator.md).
 
 Shared memory is multiprocessing.RawArray: anonymous (its file is unlinked at creation), so nothing
 is left in /dev/shm whatever happens to the processes. Workers come from multiprocessing's fork
@@ -39,30 +38,23 @@ from offline.world.sim import BatchSim
 from onboard import contract as C
 from onboard.errors import ConfigError
 
-# Everything a step returns, in BatchSim's order, dtypes and shapes per robot; info holds the fields
-# after the first four.
-STEP_FIELDS = (
-    ("obs", np.float32, (C.OBS_SIZE,)),
-    ("reward", np.float64, ()),
-    ("terminated", np.bool_, ()),
-    ("truncated", np.bool_, ()),
-    ("finished", np.bool_, ()),
-    ("crashed", np.bool_, ()),
-    ("lost", np.bool_, ()),
-    ("progress", np.float64, ()),
-    ("deviation", np.float64, ()),
-    ("has_pair", np.bool_, ()),
-    ("theta", np.float32, ()),
-    ("episode_steps", np.int64, ()),
-    ("episode_reward", np.float64, ()),
-    ("final_obs", np.float32, (C.OBS_SIZE,)),
+# Everything a step returns, in BatchSim's order, with its dtype; info holds the fields after the first
+# four. Observations are (C.OBS_SIZE,) per robot, the others one value per robot.
+_STEP_DTYPES = {
+    "obs": np.float32, "reward": np.float64, "terminated": np.bool_, "truncated": np.bool_,
+    "finished": np.bool_, "crashed": np.bool_, "lost": np.bool_, "progress": np.float64,
+    "deviation": np.float64, "has_pair": np.bool_, "theta": np.float32, "episode_steps": np.int64,
+    "episode_reward": np.float64, "final_obs": np.float32,
+}
+STEP_FIELDS = tuple(
+    (name, dtype, (C.OBS_SIZE,) if name.endswith("obs") else ()) for name, dtype in _STEP_DTYPES.items()
 )
+
 WORKER_JOIN_S = 5.0  # how long close() waits for a worker to exit before killing it
-# How long a waiting end polls its pipe before it blocks in recv(): on this virtual machine a process
-# blocked in recv() is slow to run again once its message arrives (its idle core sleeps); a step's
-# synchronisation costs 0.18-0.24 ms so and 0.06-0.13 ms polling (benches/bench_sim_sync.py), against
-# a step of ~3.5 ms at N = 4096. Bounded, so that a worker between the steps of a slow caller (a
-# training update) gives its core back.
+# How long a waiting end polls its pipe before it blocks in recv(): a process blocked in recv() is slow
+# to run again once its message arrives (its idle core sleeps), so polling makes a step's
+# synchronisation cheaper (benches/bench_sim_sync.py, docs/simulator.md). Bounded, so that a worker
+# between the steps of a slow caller (a training update) gives its core back.
 POLL_BEFORE_BLOCKING_S = 0.002
 
 
@@ -87,8 +79,8 @@ def _layout(num_envs: int) -> tuple[list[tuple[str, slice, np.dtype, tuple]], in
 
 
 def _views(block: np.ndarray, layout) -> dict[str, np.ndarray]:
-    """The step fields as arrays over a uint8 block (slicing a numpy array: ~1 us a field, where
-    np.frombuffer on the RawArray itself costs ~10)."""
+    """The step fields as arrays over a uint8 block (slicing a numpy array is cheaper than
+    np.frombuffer on the RawArray itself)."""
     return {name: block[rng].view(dtype).reshape(shape) for name, rng, dtype, shape in layout}
 
 

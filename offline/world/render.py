@@ -12,8 +12,8 @@ toward its normal yaw; seen from the front its top-left corner is on the viewer'
 Speed. The software in the loop renders one 640x480 frame per control step, so only each marker's
 bounding box is warped (one cv2.warpPerspective of a texture chosen near the marker's on-screen size,
 grey value and coverage in two of four channels; small markers at up to 4x resolution, then
-area-averaged like a camera pixel), markers are painted far to near, and a frame with ten markers
-takes about 2 ms.
+area-averaged like a camera pixel) and markers are painted far to near (the cost of a frame is in
+docs/simulator.md).
 A marker with a corner behind the near plane is skipped; the back of a marker that faces away is
 drawn as a plain grey board (it still hides what is behind it).
 

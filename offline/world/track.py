@@ -38,6 +38,7 @@ from fractions import Fraction
 
 import numpy as np
 
+from offline.world.centerline import centerline_pieces, pairs_passed, progress_table, project
 from onboard import contract as C
 from onboard.errors import RacerError
 
@@ -161,6 +162,10 @@ class Track:
     centerline_s: np.ndarray = field(repr=False)  # (K,) arc length of each vertex from the start
     pair_s: np.ndarray = field(repr=False)  # (P,) arc length of each pair midpoint along the centre line
     segment_end_s: np.ndarray = field(repr=False)  # (S,) arc length where each segment ends (next origin)
+    # The centre line's pieces table and progress tables (offline/world/centerline.py).
+    pieces: np.ndarray = field(repr=False)  # (6, K - 1)
+    passed_at_piece: np.ndarray = field(repr=False)  # (K - 1,) pairs passed at each piece's start
+    next_pair_s: np.ndarray = field(repr=False)  # (R, K - 1) arc lengths of the next pairs after it
     heading0: float = 0.0  # the track's first direction, rad
 
     @property
@@ -194,38 +199,36 @@ class Track:
         xy = self.pair_midpoints[0] - START_BACKOFF * forward + offset * left
         return float(xy[0]), float(xy[1]), float(heading)
 
+    @property
+    def marker_s(self) -> np.ndarray:
+        """(M,) arc length of each marker along the centre line: its pair's midpoint (finish: the end)."""
+        return np.append(np.repeat(self.pair_s, 2), self.length)
+
     def project(self, xy) -> tuple[np.ndarray, np.ndarray]:
         """Nearest point on the centre line: (arc length s (...), distance (...)), units.
 
         On a closed track (the ovals) the stretch from the last pair to the finish marker runs over the
-        start; a tie goes to the smaller arc length. The simulator tracks each robot's arc length along
-        its path instead, which stays right there (see offline/world/sim.py).
+        start; a tie goes to the smaller arc length. The simulator and the software in the loop follow
+        each robot's arc length along its path instead, which stays right there.
         """
-        xy = np.asarray(xy, dtype=np.float64)
-        a, b = self.centerline[:-1], self.centerline[1:]
-        ab = b - a
-        seg_len2 = np.einsum("ij,ij->i", ab, ab)
-        rel = xy[..., None, :] - a  # (..., K-1, 2)
-        t = np.clip(np.einsum("...ij,ij->...i", rel, ab) / seg_len2, 0.0, 1.0)
-        d = np.linalg.norm(rel - t[..., None] * ab, axis=-1)
-        best = np.argmin(d, axis=-1)
-        s = self.centerline_s[best] + np.take_along_axis(t, best[..., None], axis=-1)[..., 0] * np.sqrt(
-            seg_len2[best]
-        )
-        return s, np.take_along_axis(d, best[..., None], axis=-1)[..., 0]
-
-    def progress_at(self, s) -> np.ndarray:
-        """Fraction of pair midpoints passed at arc length s (0..1)."""
-        passed = np.searchsorted(self.pair_s, np.asarray(s, dtype=np.float64) + 1e-9, side="right")
-        return passed / self.num_pairs
+        _, s, distance = self._project(xy)
+        return s, distance
 
     def progress(self, xy) -> np.ndarray:
         """Fraction of pair midpoints passed (the paper's completion, 0..1) at positions xy (..., 2)."""
-        return self.progress_at(self.project(xy)[0])
+        piece, s, _ = self._project(xy)
+        return pairs_passed(self.passed_at_piece, self.next_pair_s, piece, s) / self.num_pairs
 
     def deviation(self, xy) -> np.ndarray:
         """Lateral distance from positions xy (..., 2) to the continuous centre line, units."""
         return self.project(xy)[1]
+
+    def _project(self, xy):
+        """(piece, s, distance), each of xy's leading shape, searching every piece of the centre line."""
+        xy = np.asarray(xy, dtype=np.float64)
+        flat = xy.reshape(-1, 2)
+        every = np.broadcast_to(np.arange(self.pieces.shape[1])[:, None], (self.pieces.shape[1], len(flat)))
+        return tuple(a.reshape(xy.shape[:-1]) for a in project(self.pieces, every, flat[:, 0], flat[:, 1]))
 
 
 def build_track(
@@ -235,62 +238,104 @@ def build_track(
     segments = parse_spec(spec)
     if not (isinstance(width, int | float) and math.isfinite(width) and width > 0):
         raise TrackSpecError(f"track width must be a positive number of units, got {width!r}")
-    half = width / 2.0
+    plan = _lay_out(segments, width / 2.0)
+    mid, tangent = np.array(plan.mids), np.array(plan.tangents)
+    ids, xy, yaw, height = _markers(mid, tangent, plan.finish, plan.heading, width / 2.0)
+    marker_segment = np.append(np.repeat(np.array(plan.pair_segment, dtype=np.int64), 2), len(segments) - 1)
+    if noise:
+        xy, yaw = apply_track_noise(xy, yaw, np.random.default_rng(seed))
+    yaw = wrap_angle(yaw)
+    centerline, s, segment_end_s = _centerline(np.array(plan.line), plan.segment_end_vertex)
+    pieces = centerline_pieces(centerline, s)
+    pair_s = _pair_arc_lengths(centerline, s, mid)
+    passed, next_pair_s = progress_table(s, pair_s)
+    for a in (ids, xy, yaw, height, marker_segment, mid, centerline, s, pair_s, segment_end_s, pieces, passed,
+              next_pair_s):
+        a.setflags(write=False)
+    return Track(
+        spec=spec, width=float(width), segments=segments, marker_ids=ids, marker_xy=xy,
+        marker_normal_yaw=yaw, marker_height=height, marker_segment=marker_segment,
+        pair_midpoints=mid, num_pairs=len(mid), centerline=centerline, centerline_s=s, pair_s=pair_s,
+        segment_end_s=segment_end_s, pieces=pieces, passed_at_piece=passed, next_pair_s=next_pair_s,
+    )
 
-    mids: list[np.ndarray] = []  # designed pair midpoints
-    tangents: list[float] = []  # track direction at each pair, rad
-    pair_segment: list[int] = []
-    line: list[np.ndarray] = [np.zeros(2)]  # centre-line vertices
-    segment_end_vertex: list[int] = []
-    origin, heading = np.zeros(2), 0.0
 
-    def unit(a: float) -> np.ndarray:
-        return np.array([math.cos(a), math.sin(a)])
+@dataclass
+class _Plan:
+    """A track as it is laid out segment by segment: designed pair midpoints, the track direction at
+    each pair (rad), each pair's segment, the centre-line vertices and each segment's last vertex."""
 
-    def straight_to(point: np.ndarray) -> None:
-        start = line[-1]
+    mids: list[np.ndarray] = field(default_factory=list)
+    tangents: list[float] = field(default_factory=list)
+    pair_segment: list[int] = field(default_factory=list)
+    line: list[np.ndarray] = field(default_factory=lambda: [np.zeros(2)])
+    segment_end_vertex: list[int] = field(default_factory=list)
+    heading: float = 0.0  # the direction of the segment being laid, rad
+    finish: np.ndarray | None = None  # the finish marker's position
+
+    def add_pair(self, midpoint: np.ndarray, tangent: float, segment: int) -> None:
+        self.mids.append(midpoint)
+        self.tangents.append(tangent)
+        self.pair_segment.append(segment)
+
+    def straight_to(self, point: np.ndarray) -> None:
+        """Centre-line vertices on the straight from the last one to point, CENTERLINE_STEP apart at most."""
+        start = self.line[-1]
         n = max(1, math.ceil(np.linalg.norm(point - start) / CENTERLINE_STEP - 1e-9))
-        line.extend(start + (point - start) * (i / n) for i in range(1, n + 1))
+        self.line.extend(start + (point - start) * (i / n) for i in range(1, n + 1))
 
+
+def _unit(a: float) -> np.ndarray:
+    return np.array([math.cos(a), math.sin(a)])
+
+
+def _lay_out(segments: tuple[Segment, ...], half: float) -> _Plan:
+    """Every segment's pairs and centre line, chained (module docstring), then the finish's straight."""
+    plan, origin = _Plan(), np.zeros(2)
     for index, seg in enumerate(segments):
-        arc_start = origin + PAIR_SPACING * unit(heading)
-        straight_to(arc_start)
-        n_arc = seg.arc_pairs
-        turn = -math.radians(seg.angle_deg)  # counter-clockwise positive: a left turn (negative angle) is +
-        if n_arc:
-            side = 1.0 if turn > 0 else -1.0  # the circle's centre lies to the left for a left turn
-            radius = seg.inner_radius + half  # the centre line's radius
-            centre = arc_start + side * radius * unit(heading + math.pi / 2)
+        arc_start = origin + PAIR_SPACING * _unit(plan.heading)
+        plan.straight_to(arc_start)
+        arc_end = _lay_arc(plan, seg, index, arc_start, half) if seg.arc_pairs else arc_start
+        plan.heading += -math.radians(seg.angle_deg)
+        origin = _lay_straight_pairs(plan, seg.pairs - seg.arc_pairs, index, arc_end)
+        plan.segment_end_vertex.append(len(plan.line) - 1)
+    plan.finish = origin + FINISH_DISTANCE * _unit(plan.heading)
+    plan.straight_to(plan.finish)
+    return plan
 
-            def on_arc(phi: float, centre=centre, side=side, radius=radius, heading=heading) -> np.ndarray:
-                return centre + radius * unit(heading - side * math.pi / 2 + side * phi)
 
-            for k in range(n_arc):
-                phi = k * abs(turn) / n_arc
-                mids.append(arc_start if k == 0 else on_arc(phi))
-                tangents.append(heading + side * phi)
-                pair_segment.append(index)
-            steps = max(1, math.ceil(radius * abs(turn) / CENTERLINE_STEP))
-            line.extend(on_arc(abs(turn) * i / steps) for i in range(1, steps + 1))
-            arc_end = on_arc(abs(turn))
-        else:
-            arc_end = arc_start
-        exit_heading = heading + turn
-        n_straight = seg.pairs - n_arc
-        for j in range(n_straight):
-            mids.append(arc_end + j * PAIR_SPACING * unit(exit_heading))
-            tangents.append(exit_heading)
-            pair_segment.append(index)
-        origin = arc_end + (n_straight - 1) * PAIR_SPACING * unit(exit_heading)
-        heading = exit_heading
-        if n_straight > 1:
-            straight_to(origin)
-        segment_end_vertex.append(len(line) - 1)
-    finish = origin + FINISH_DISTANCE * unit(heading)
-    straight_to(finish)
+def _lay_arc(plan: _Plan, seg: Segment, index: int, arc_start: np.ndarray, half: float) -> np.ndarray:
+    """A turn's arc pairs and centre line from arc_start on the plan's heading; returns the arc's end."""
+    heading, n_arc = plan.heading, seg.arc_pairs
+    turn = -math.radians(seg.angle_deg)  # counter-clockwise positive: a left turn (negative angle) is +
+    side = 1.0 if turn > 0 else -1.0  # the circle's centre lies to the left for a left turn
+    radius = seg.inner_radius + half  # the centre line's radius
+    centre = arc_start + side * radius * _unit(heading + math.pi / 2)
 
-    mid = np.array(mids)
-    tangent = np.array(tangents)
+    def on_arc(phi: float) -> np.ndarray:
+        return centre + radius * _unit(heading - side * math.pi / 2 + side * phi)
+
+    for k in range(n_arc):
+        phi = k * abs(turn) / n_arc
+        plan.add_pair(arc_start if k == 0 else on_arc(phi), heading + side * phi, index)
+    steps = max(1, math.ceil(radius * abs(turn) / CENTERLINE_STEP))
+    plan.line.extend(on_arc(abs(turn) * i / steps) for i in range(1, steps + 1))
+    return on_arc(abs(turn))
+
+
+def _lay_straight_pairs(plan: _Plan, n_straight: int, index: int, start: np.ndarray) -> np.ndarray:
+    """A segment's pairs after its arc, PAIR_SPACING apart on the plan's heading from start; returns the
+    next segment's origin (the last of them)."""
+    for j in range(n_straight):
+        plan.add_pair(start + j * PAIR_SPACING * _unit(plan.heading), plan.heading, index)
+    origin = start + (n_straight - 1) * PAIR_SPACING * _unit(plan.heading)
+    if n_straight > 1:
+        plan.straight_to(origin)
+    return origin
+
+
+def _markers(mid: np.ndarray, tangent: np.ndarray, finish: np.ndarray, heading: float, half: float):
+    """(ids, xy, normal yaw, height) of the pairs at midpoints mid (P, 2) and of the finish marker."""
     num_pairs = len(mid)
     normal_left = np.stack([-np.sin(tangent), np.cos(tangent)], axis=1)
     xy = np.empty((2 * num_pairs + 1, 2))
@@ -306,42 +351,32 @@ def build_track(
     ids[0:-1:2] = np.arange(1, 2 * num_pairs, 2)
     ids[1:-1:2] = np.arange(2, 2 * num_pairs + 1, 2)
     ids[-1] = C.FINISH_ID
-    pair_number = np.arange(num_pairs)
-    pair_height = np.where(pair_number % 2 == 0, LOW_HEIGHT, HIGH_HEIGHT)  # pair 1 low, pair 2 high, ...
+    pair_height = np.where(np.arange(num_pairs) % 2 == 0, LOW_HEIGHT, HIGH_HEIGHT)  # pair 1 low, 2 high...
     height = np.append(np.repeat(pair_height, 2), FINISH_HEIGHT)
-    marker_segment = np.append(np.repeat(np.array(pair_segment, dtype=np.int64), 2), len(segments) - 1)
-    if noise:
-        xy, yaw = apply_track_noise(xy, yaw, np.random.default_rng(seed))
-    yaw = wrap_angle(yaw)
+    return ids, xy, yaw, height
 
-    raw_line = np.array(line)
+
+def _centerline(raw_line: np.ndarray, segment_end_vertex: list[int]):
+    """(vertices, their arc lengths, each segment's end arc length), without zero-length pieces."""
     raw_s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(raw_line, axis=0), axis=1))])
     keep = np.ones(len(raw_line), dtype=bool)
     keep[1:] = np.diff(raw_s) > 1e-9
-    centerline, s = raw_line[keep], raw_s[keep]
-    segment_end_s = raw_s[segment_end_vertex]
-    # Arc length of each pair midpoint, walking forward so a closed track's overlap cannot confuse them.
-    pair_s, guess = np.empty(num_pairs), 0.0
-    for i, p in enumerate(mid):
-        pair_s[i] = guess = _arc_length_near(centerline, s, p, guess)
-    for a in (ids, xy, yaw, height, marker_segment, mid, centerline, s, pair_s, segment_end_s):
-        a.setflags(write=False)
-    return Track(
-        spec=spec,
-        width=float(width),
-        segments=segments,
-        marker_ids=ids,
-        marker_xy=xy,
-        marker_normal_yaw=yaw,
-        marker_height=height,
-        marker_segment=marker_segment,
-        pair_midpoints=mid,
-        num_pairs=num_pairs,
-        centerline=centerline,
-        centerline_s=s,
-        pair_s=pair_s,
-        segment_end_s=segment_end_s,
-    )
+    return raw_line[keep], raw_s[keep], raw_s[segment_end_vertex]
+
+
+def _pair_arc_lengths(line: np.ndarray, line_s: np.ndarray, mid: np.ndarray) -> np.ndarray:
+    """Arc length of each pair midpoint, walking forward so a closed track's overlap cannot confuse them:
+    the polyline point nearest the midpoint; among ties (1e-6 units), the one nearest the last pair's."""
+    a, ab = line[:-1], np.diff(line, axis=0)
+    seg_len = np.linalg.norm(ab, axis=1)
+    pair_s, guess = np.empty(len(mid)), 0.0
+    for i, point in enumerate(mid):
+        t = np.clip(np.einsum("ij,ij->i", point - a, ab) / seg_len**2, 0.0, 1.0)
+        d = np.linalg.norm(point - a - t[:, None] * ab, axis=1)
+        s = line_s[:-1] + t * seg_len
+        candidates = np.flatnonzero(d <= d.min() + 1e-6)
+        pair_s[i] = guess = float(s[candidates[np.argmin(np.abs(s[candidates] - guess))]])
+    return pair_s
 
 
 def apply_track_noise(xy: np.ndarray, yaw: np.ndarray, rng: np.random.Generator):
@@ -357,15 +392,3 @@ def apply_track_noise(xy: np.ndarray, yaw: np.ndarray, rng: np.random.Generator)
 def wrap_angle(a):
     """Angle(s) wrapped to [-pi, pi), rad."""
     return np.mod(np.asarray(a) + math.pi, 2 * math.pi) - math.pi
-
-
-def _arc_length_near(line: np.ndarray, line_s: np.ndarray, point: np.ndarray, guess: float) -> float:
-    """Arc length of the polyline point nearest `point`; among ties, the one nearest `guess`."""
-    a, b = line[:-1], line[1:]
-    ab = b - a
-    seg_len = np.linalg.norm(ab, axis=1)
-    t = np.clip(np.einsum("ij,ij->i", point - a, ab) / seg_len**2, 0.0, 1.0)
-    d = np.linalg.norm(point - a - t[:, None] * ab, axis=1)
-    s = line_s[:-1] + t * seg_len
-    candidates = np.flatnonzero(d <= d.min() + 1e-6)
-    return float(s[candidates[np.argmin(np.abs(s[candidates] - guess))]])

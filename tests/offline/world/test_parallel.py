@@ -9,8 +9,9 @@ import numpy as np
 import pytest
 
 import offline.world.parallel  # also registers the environments
+from offline.world.camera import CameraModel
 from offline.world.parallel import ParallelBatchSim
-from offline.world.sim import BatchSim, CameraModel
+from offline.world.sim import BatchSim
 from offline.world.track import TrackSpecError
 from onboard.errors import ConfigError
 

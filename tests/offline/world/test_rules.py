@@ -5,7 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from offline.world.sim import STEP_UNITS, BatchSim, CameraModel
+from offline.world.camera import CameraModel
+from offline.world.rules import STEP_UNITS
+from offline.world.sim import BatchSim
 from offline.world.track import build_track
 from onboard import contract as C
 from onboard.perception.state import reward
@@ -203,7 +205,7 @@ def test_detection_noise_dropout_and_latency():
 
 
 def test_camera_presets_and_validation():
-    from offline.world.sim import CAMERA_PRESETS
+    from offline.world.camera import CAMERA_PRESETS
     from onboard.errors import ConfigError
 
     assert CAMERA_PRESETS["paper"].hfov_deg == 60.0 and CAMERA_PRESETS["d435"].hfov_deg == 55.0

@@ -1,0 +1,100 @@
+"""The track bank: every track a simulator may use, in tables padded to common widths so that robots
+index them by number (track * pieces per track + piece: one ``take`` serves a whole batch)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from offline.world.camera import OCCLUDER_SPAN
+from offline.world.centerline import MIN_LENGTH2
+from offline.world.rules import world_window
+from offline.world.track import START_OFFSETS, Track
+from onboard.errors import ConfigError
+
+START_NAMES = ("L", "C", "R")
+# Marker ids inside the simulator (track specs keep them <= track.MAX_MARKER_ID): int16 moves a
+# quarter of int64's bytes through the camera and the state functions.
+ID_DTYPE = np.int16
+FAR_UNITS = 1e4  # where padding markers stand: never seen nor hit
+
+
+class TrackBank:
+    """Tracks, their markers, centre lines, world windows and starts, as arrays over (track, ...).
+
+    Track t's centre-line pieces are columns t * pieces_per_track ... of `pieces` (padded with
+    zero-length pieces at the finish); its markers rows 0 ... of marker_xy[t] (padded far away).
+    """
+
+    def __init__(self, specs: Sequence[str], tracks: Sequence[Track], camera_range: float):
+        self.specs, self.tracks = tuple(specs), list(tracks)
+        t = len(self.tracks)
+        pieces_per_track = [tr.pieces.shape[1] for tr in self.tracks]
+        self.kc = max(pieces_per_track) + 1  # pieces per track, padding included
+        self.max_vertex = np.array(pieces_per_track) - 1  # each track's last piece
+        self._lay_windows(camera_range)
+        self._lay_markers()
+        self._lay_centerlines()
+        self.num_pairs = np.array([tr.num_pairs for tr in self.tracks])
+        self.start = np.zeros((t, 3, 3))  # (track, L/C/R, x y yaw)
+        for i, tr in enumerate(self.tracks):
+            for k, name in enumerate(START_NAMES):
+                self.start[i, k] = tr.start_pose(name)
+        self.occlusion_offsets = range(1, min(OCCLUDER_SPAN, self.window - 1) + 1)
+
+    def _lay_windows(self, camera_range: float) -> None:
+        """cand_lo (T, Kc): the first marker of the window at each piece; window K: the widest."""
+        self.cand_lo = np.zeros((len(self.tracks), self.kc), dtype=np.int64)
+        widest = 1
+        for i, tr in enumerate(self.tracks):
+            lo, hi = world_window(tr, camera_range)
+            self.cand_lo[i] = np.append(lo, np.full(self.kc - len(lo), lo[-1]))
+            widest = max(widest, int((hi - lo).max()))
+        self.window = widest  # K: candidate markers per robot per step
+
+    def _lay_markers(self) -> None:
+        t, mpad = len(self.tracks), max(len(tr.marker_ids) for tr in self.tracks) + self.window
+        self.marker_xy = np.full((t, mpad, 2), FAR_UNITS)
+        self.marker_yaw = np.zeros((t, mpad))
+        self.marker_height = np.zeros((t, mpad))
+        self.marker_ids = np.full((t, mpad), -1, dtype=ID_DTYPE)
+        for i, tr in enumerate(self.tracks):
+            m = len(tr.marker_ids)
+            self.marker_xy[i, :m] = tr.marker_xy
+            self.marker_yaw[i, :m] = tr.marker_normal_yaw
+            self.marker_height[i, :m] = tr.marker_height
+            self.marker_ids[i, :m] = tr.marker_ids
+
+    def _lay_centerlines(self) -> None:
+        """pieces (6, T * Kc), with passed_at_piece (T * Kc,) and next_pair_s (R, T * Kc) beside it."""
+        t, kc = len(self.tracks), self.kc
+        rows = max(tr.next_pair_s.shape[0] for tr in self.tracks)
+        self.pieces = np.zeros((6, t, kc))
+        self.passed_at_piece = np.zeros((t, kc), dtype=np.int64)
+        self.next_pair_s = np.full((rows, t, kc), np.inf)
+        for i, tr in enumerate(self.tracks):
+            k = tr.pieces.shape[1]
+            self.pieces[:, i, :k] = tr.pieces
+            self.pieces[:2, i, k:] = tr.centerline[-1, :, None]  # padding: zero-length pieces at the end
+            self.pieces[4, i, k:], self.pieces[5, i, k:] = MIN_LENGTH2, tr.length
+            self.passed_at_piece[i, :k], self.passed_at_piece[i, k:] = tr.passed_at_piece, tr.num_pairs
+            self.next_pair_s[: len(tr.next_pair_s), i, :k] = tr.next_pair_s
+        self.pieces = self.pieces.reshape(6, -1)
+        self.passed_at_piece = self.passed_at_piece.reshape(-1)
+        self.next_pair_s = self.next_pair_s.reshape(rows, -1)
+
+
+def start_codes(starts, n: int) -> np.ndarray | None:
+    """Start codes 0/1/2 (L/C/R) per robot, or None for a random start per episode."""
+    if isinstance(starts, str):
+        if starts == "random":
+            return None
+        starts = [starts]
+    codes = []
+    for s in starts:
+        key = str(s).upper()
+        if key not in START_OFFSETS:
+            raise ConfigError(f"unknown start {s!r}: use L, C, R, 'random' or a sequence of them")
+        codes.append(START_NAMES.index(key))
+    return np.array(codes)[np.arange(n) % len(codes)]
