@@ -20,17 +20,8 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from offline.learning.agents.common import (
-    FAST_RUN_SETTINGS,
-    Agent,
-    Algorithm,
-    ObservationScaler,
-    TrainingSettings,
-    gradient_step,
-    mirror_obs,
-    mlp,
-    soft_update,
-)
+from offline.learning.agents.common import FAST_RUN_SETTINGS, Agent, Algorithm, TrainingSettings
+from offline.learning.agents.networks import ObservationScaler, gradient_step, mirror_obs, mlp, soft_update
 from onboard import contract as C
 
 
