@@ -15,7 +15,7 @@ import argparse
 import json
 from pathlib import Path
 
-from offline.cli.arguments import accept_track_specs, check_track_specs
+from offline.tools.arguments import accept_track_specs, check_track_specs
 from onboard.errors import ConfigError
 
 DEFAULT_TRACK = "oval-acw"  # the paper's oval (six segments, 90 marker pairs), anticlockwise

@@ -6,8 +6,8 @@ import argparse
 import json
 from pathlib import Path
 
-from offline.cli.arguments import accept_track_specs
 from offline.learning.evaluate import NOISE_SETTINGS, Condition, evaluate, markdown, suite_names
+from offline.tools.arguments import accept_track_specs
 from onboard.errors import ConfigError
 
 

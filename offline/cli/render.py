@@ -16,7 +16,7 @@ import math
 import cv2
 import numpy as np
 
-from offline.cli.arguments import accept_track_specs
+from offline.tools.arguments import accept_track_specs
 from offline.world.render import DEFAULT_CAMERA_HEIGHT_UNITS, TrackRenderer
 from offline.world.track import build_track
 from onboard import contract as C

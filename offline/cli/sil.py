@@ -15,7 +15,7 @@ import json
 import re
 from pathlib import Path
 
-from offline.cli.arguments import accept_track_specs, check_track_specs
+from offline.tools.arguments import accept_track_specs, check_track_specs
 from onboard.errors import ConfigError
 
 

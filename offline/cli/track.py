@@ -11,7 +11,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from offline.cli.arguments import accept_track_specs
+from offline.tools.arguments import accept_track_specs
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

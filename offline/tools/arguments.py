@@ -1,4 +1,4 @@
-"""Argument helpers shared by the workstation's commands: track specs as option values."""
+"""Argument helpers of the workstation's commands (offline/cli/): track specs as option values."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""offline/cli/arguments.py: track specs that start with a minus sign are values; bad specs fail first."""
+"""offline/tools/arguments.py: track specs that start with a minus sign are values; bad specs fail first."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import argparse
 
 import pytest
 
-from offline.cli.arguments import accept_track_specs, check_track_specs
+from offline.tools.arguments import accept_track_specs, check_track_specs
 from onboard.errors import ConfigError
 
 
