@@ -182,29 +182,14 @@ def write_run_plot(log: FieldLog, run: RunSummary, out_dir: Path) -> Path:
     from offline.tools.plots import plot_run
 
     cycles = log.cycles
-    odom = [c["odom"] for c in cycles if c.get("odom")]
-    t0 = cycles[0]["t"] if cycles else 0.0
-    t = [c["t"] - t0 for c in cycles]
-    fig, (ax_path, ax_w) = plt.subplots(1, 2, figsize=(11, 4.5))
-    if odom:
-        ax_path.plot([o[0] for o in odom], [o[1] for o in odom], "-", lw=1.5)
-        ax_path.plot(odom[0][0], odom[0][1], "go", label="start")
-        ax_path.plot(odom[-1][0], odom[-1][1], "rs", label=f"stop: {run.stop_reason}")
-        ax_path.legend(loc="best", fontsize=8)
-    ax_path.set(xlabel="x (m)", ylabel="y (m)", title="odometry path")
-    ax_path.set_aspect("equal", adjustable="datalim")
-    ax_path.grid(alpha=0.3)
-    ax_w.step(t, [c.get("w") or 0.0 for c in cycles], where="post", label="w sent")
-    w_policy = [c.get("w_policy") or 0.0 for c in cycles]
-    ax_w.step(t, w_policy, "--", where="post", lw=1, label="w of the policy")
-    ax_w.set(xlabel="time (s)", ylabel="angular velocity (rad/s)", title="w over time")
-    ax_w.legend(loc="best", fontsize=8)
-    ax_w.grid(alpha=0.3)
+    t0 = cycles[0].t if cycles else 0.0
     progress = "-" if run.progress is None else f"{100 * run.progress:.0f} %"
-    fig.suptitle(f"{run.policy} on {run.track} from {run.start}: {progress} ({log.path.name})", fontsize=10)
-    fig.tight_layout()
-    out_dir.mkdir(parents=True, exist_ok=True)
-    out = out_dir / f"{log.path.stem}.png"
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
-    return out
+    return plot_run(
+        out_dir / f"{log.path.stem}.png",
+        odometry_m=[c.odom[:2] for c in cycles if c.odom],
+        t_s=[c.t - t0 for c in cycles],
+        w_sent=[c.w or 0.0 for c in cycles],
+        w_policy=[c.w_policy or 0.0 for c in cycles],
+        stop_reason=run.stop_reason,
+        title=f"{run.policy} on {run.track} from {run.start}: {progress} ({log.path.name})",
+    )
