@@ -3,7 +3,7 @@
 The robot's own classes run as on the robot: the Daemon with its safety machine and field log, the
 MarkerDetector, the policy runtime and the KobukiDriver on a real serial device. What they talk to:
 
-- the Kobuki emulator (kobuki/emulator.py) in stepped mode on a pseudo-terminal, whose integrated wheel
+- the Kobuki emulator (kobuki/emulator/) in stepped mode on a pseudo-terminal, whose integrated wheel
   motion is the robot's TRUE pose (metres; track units = metres / UNIT_LENGTH_M), kept by the
   :class:`~offline.sil.world.World` (offline/sil/world.py);
 - :class:`~offline.sil.camera.SimCamera`, a FrameSource whose ``latest()`` is the frame of the newest
