@@ -38,6 +38,12 @@ def write_atomic(path: Path, content: bytes | str) -> None:
     os.replace(tmp, path)
 
 
+def _write_if_changed(path: Path, text: str) -> None:
+    """A done study run again leaves its files as they are."""
+    if not path.is_file() or path.read_text() != text:
+        write_atomic(path, text)
+
+
 def trial_dir(out: Path, trial: Trial) -> Path:
     return Path(out) / "trials" / trial.trial_id
 
@@ -155,12 +161,14 @@ def run_study(study: Study, out: str | Path, *, address: str | None = None, max_
 
     out = Path(out)
     trials = study.trials()
-    write_atomic(out / "study.toml", study.text)
+    _write_if_changed(out / "study.toml", study.text)
     for trial in trials:
-        write_atomic(trial_dir(out, trial) / "trial.json", json.dumps(trial.spec(), indent=1) + "\n")
+        _write_if_changed(trial_dir(out, trial) / "trial.json", json.dumps(trial.spec(), indent=1) + "\n")
     todo = [t for t in trials if not is_done(out, t)]
     outcome = Outcome(len(trials), len(trials) - len(todo))
-    say = tqdm.write if progress else (lambda line: print(line, file=sys.stderr))
+    def say(line: str) -> None:  # above the progress bar, on stderr as the bar
+        tqdm.write(line, file=sys.stderr)
+
     say(f"{len(trials)} trials: {outcome.done_before} done before, {len(todo)} to run")
     if not todo:
         return outcome
