@@ -67,7 +67,7 @@ def make_training_sims(config: TrainingSettings, noise: bool, seed: int) -> list
     if config.tracks != "randomised":
         raise ConfigError(f"unknown training track set-up {config.tracks!r} (expected paper or randomised)")
     rng = np.random.default_rng(seed)
-    counts = [int(round(share * config.num_envs)) for share, *_ in RANDOMISED_GROUPS]
+    counts = [int(share * config.num_envs) for share, *_ in RANDOMISED_GROUPS]  # rounded down: never too many
     counts[0] += config.num_envs - sum(counts)
     sims = []
     for i, (count, (_, tracks, camera, noise_per_unit, dropout, width)) in enumerate(

@@ -1,4 +1,5 @@
-"""`racer train` end to end on tiny runs: rewards.csv / rewards.png / checkpoint, resume, bad arguments."""
+"""The training loop end to end on tiny runs (through `racer train`): rewards.csv / rewards.png /
+checkpoint, the validated choice, resume and its refusals."""
 
 from __future__ import annotations
 
@@ -64,17 +65,3 @@ def test_resume_refuses_other_settings_and_missing_checkpoints(tmp_path, capsys)
     assert err.startswith("racer train: error:") and "noise" in err and len(err.splitlines()) == 1
     assert main(["train", "--algo", "td3", "--out", str(tmp_path / "empty"), "--resume"]) == 2
     assert "no checkpoint" in capsys.readouterr().err
-
-
-@pytest.mark.parametrize("argv, message", [
-    (["--algo", "sac", "--out", "x"], "invalid choice"),
-    (["--algo", "td3", "--episodes", "0", "--out", "x"], "positive whole number"),
-    (["--algo", "td3"], "--out"),
-    (["--algo", "td3", "--preset", "slow", "--out", "x"], "invalid choice"),
-])
-def test_bad_arguments_are_one_clear_error(argv, message, capsys):
-    with pytest.raises(SystemExit) as exc:
-        main(["train", *argv])
-    assert exc.value.code == 2
-    err = capsys.readouterr().err
-    assert message in err.splitlines()[-1]

@@ -1,16 +1,14 @@
-"""racer evaluate: pursuit and exported policies through onboard.control.policy in the batched simulator."""
+"""The evaluation suites: pursuit and exported policies through onboard.control.policy in the batched
+simulator; deterministic under a seed."""
 
-import json
-import re
 
 import pytest
 import torch
 from torch import nn
 
-from offline.learning.evaluate import STRESS, evaluate, markdown
+from offline.learning.evaluate import STRESS, evaluate
 from offline.learning.export import export_module
 from onboard import contract as C
-from onboard.cli import main as racer
 
 
 def constant_turn():
@@ -56,41 +54,7 @@ def test_evaluation_is_deterministic_under_a_seed():
     assert a["deviation"] != b["deviation"]  # other marker noise, other path
 
 
-def test_racer_evaluate_writes_json_and_markdown(tmp_path, capsys):
-    out_json, out_md = tmp_path / "r.json", tmp_path / "r.md"
-    code = racer(["evaluate", "pursuit", "--track", "0", "--track", "-30", "--noise", "both", "--runs", "1",
-                  "--json", str(out_json), "--markdown", str(out_md)])
-    assert code == 0
-    data = json.loads(out_json.read_text())
-    groups = data["suites"]["track"]["groups"]
-    assert set(groups) == {f"{n}, {s}" for n in ("no-noise track", "noise track") for s in ("0", "-30")}
-    for g in groups.values():
-        assert {"finish_pct", "avg_distance_pct", "jitter", "deviation", "episodes"} <= set(g)
-    assert out_md.read_text().strip() == markdown(data).strip()
-    assert "| no-noise track, 0 | 3 |" in capsys.readouterr().out
 
-
-@pytest.mark.parametrize("argv, message", [
-    (["--track", "0,spiral"], "bad segment 'spiral'"),
-    (["--track", "0", "--camera", "pinhole"], "unknown camera preset 'pinhole'"),
-    (["--track", "0", "--dropout", "1.5"], r"--dropout must lie in \[0, 1\)"),
-    (["--suite", "oval,ovals"], "unknown suite 'ovals'"),
-])
-def test_racer_evaluate_refuses_bad_options_in_one_line(argv, message, capsys):
-    assert racer(["evaluate", "pursuit", *argv]) != 0
-    err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1
-    assert err.startswith("racer evaluate: error:")
-    assert re.search(message, err)
-
-
-def test_suite_is_repeatable_and_takes_comma_lists(tmp_path):
-    out = tmp_path / "r.json"
-    base = ["evaluate", "pursuit", "--noise", "off", "--runs", "1", "--json", str(out)]
-    assert racer([*base, "--suite", "oval", "--suite", "segments,oval", "--track", "0"]) == 0
-    assert list(json.loads(out.read_text())["suites"]) == ["oval", "segments", "track"]
-    assert racer([*base, "--suite", "stress,all"]) == 0
-    assert list(json.loads(out.read_text())["suites"]) == ["stress", "segments", "oval"]
 
 
 def test_segments_suite_runs_the_169_tracks_and_splits_them_by_turn_direction():

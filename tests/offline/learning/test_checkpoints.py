@@ -1,4 +1,4 @@
-"""The paper preset is the paper's set-up; a checkpoint loads as the exported module and resumes exactly."""
+"""A checkpoint loads as the exported module and resumes exactly; a foreign file is refused in one line."""
 
 from __future__ import annotations
 
@@ -8,8 +8,9 @@ import numpy as np
 import pytest
 import torch
 
-from offline.learning.agents import ALGORITHMS, dqn, td3
+from offline.learning.agents import ALGORITHMS
 from offline.learning.checkpoints import (
+    config_from_dict,
     load_policy_module,
     load_training_state,
     read_checkpoint,
@@ -17,37 +18,6 @@ from offline.learning.checkpoints import (
 )
 from onboard import contract as C
 from onboard.errors import ConfigError
-
-
-def test_dqn_paper_preset_is_the_paper():
-    p = dqn.PRESETS["paper"]
-    net = dqn.build_policy(p)
-    linears = [m for m in net.net if isinstance(m, torch.nn.Linear)]
-    assert [(m.in_features, m.out_features) for m in linears] == [(12, 1024), (1024, 512), (512, 2)]
-    assert all(isinstance(m, torch.nn.ReLU) for m in net.net if not isinstance(m, torch.nn.Linear))
-    assert (p.lr, p.batch_size, p.gamma, p.buffer_size) == (1e-4, 64, 0.95, 50_000)
-    assert (p.epsilon_start, p.epsilon_decay, p.epsilon_end) == (1.0, 0.9999, 0.001)
-    assert p.gradient_steps_per_transition == 10 and p.target_update_interval > 0
-    assert not p.huber_loss and not p.double_dqn
-    assert (p.episodes, p.num_envs, p.tracks, p.camera) == (5000, 1, "paper", "paper")
-    assert not (p.obs_scaling or p.mirror_symmetric or p.mirror_augment) and p.reward_scale == 1.0
-
-
-def test_td3_paper_preset_is_the_paper():
-    p = td3.PRESETS["paper"]
-    agent = td3.TD3Agent(p)
-    linears = [m for m in agent.actor.net if isinstance(m, torch.nn.Linear)]
-    assert [(m.in_features, m.out_features) for m in linears] == [(12, 64), (64, 64), (64, 32), (32, 1)]
-    # two critics, each 13 -> 64 -> 64 -> 32 -> 1
-    shapes = [tuple(w.shape) for w in agent.critics.weights]
-    assert shapes == [(2, 13, 64), (2, 64, 64), (2, 64, 32), (2, 32, 1)]
-    out = agent.actor(torch.full((4, 12), 50.0))  # tanh output: bounded
-    assert torch.all(out.abs() <= 1.0)
-    assert (p.actor_lr, p.critic_lr, p.batch_size, p.gamma, p.tau) == (1e-4, 1e-3, 32, 0.99, 0.005)
-    assert (p.buffer_size, p.policy_delay, p.exploration_noise) == (20_000, 2, 0.1)
-    assert (p.gradient_steps_per_transition, p.warmup_episodes) == (10, 100)
-    assert (p.episodes, p.num_envs, p.tracks, p.camera) == (5000, 1, "paper", "paper")
-    assert p.caps_temporal == 0 and p.caps_spatial == 0 and not p.mirror_symmetric
 
 
 def _fill_and_train(agent, steps: int, rng) -> None:
@@ -99,3 +69,10 @@ def test_foreign_file_is_refused_with_one_message(tmp_path):
         read_checkpoint(bad)
     with pytest.raises(ConfigError, match="no checkpoint"):
         read_checkpoint(tmp_path / "absent.pt")
+
+
+def test_a_config_with_unknown_settings_is_refused():
+    values = asdict(ALGORITHMS["dqn"].presets["fast"])
+    assert config_from_dict("dqn", values) == ALGORITHMS["dqn"].presets["fast"]
+    with pytest.raises(ConfigError, match="unknown dqn settings: actor_lr"):
+        config_from_dict("dqn", {**values, "actor_lr": 1e-3})

@@ -1,0 +1,51 @@
+"""Choosing the exported policy: the best validation score so far, a later policy winning a tie."""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+from offline.learning.validation import (
+    VALIDATION_GROUPS,
+    VALIDATION_ROBOTS,
+    PolicySelection,
+    make_validation_sims,
+)
+
+
+def _policy(value: float) -> nn.Module:
+    module = nn.Linear(1, 1)
+    with torch.no_grad():
+        module.weight.fill_(value)
+    return module
+
+
+def test_the_best_score_is_kept_a_tie_goes_to_the_later_policy_and_the_history_grows():
+    selection = PolicySelection()
+    assert selection.policy_state is None and selection.record is None  # nothing validated: the current one
+    for episode, (value, score) in enumerate([(1.0, 40.0), (2.0, 70.0), (3.0, 55.0), (4.0, 70.0)], start=1):
+        selection.consider(_policy(value), 250 * episode, {"score": score})
+    assert selection.record["rule"] == "best validation" and selection.record["episode"] == 1000
+    assert selection.policy_state["weight"].item() == 4.0
+    assert selection.record["history"] == [[250, 40.0], [500, 70.0], [750, 55.0], [1000, 70.0]]
+
+
+def test_the_chosen_state_is_a_copy_and_a_resumed_selection_continues():
+    policy = _policy(1.0)
+    selection = PolicySelection()
+    selection.consider(policy, 250, {"score": 50.0})
+    with torch.no_grad():
+        policy.weight.fill_(9.0)  # training goes on
+    assert selection.policy_state["weight"].item() == 1.0
+    checkpoint = {"policy_state": selection.policy_state, "selection": selection.record}
+    resumed = PolicySelection.from_checkpoint(checkpoint)
+    resumed.consider(_policy(2.0), 500, {"score": 10.0})
+    assert resumed.record["episode"] == 250 and resumed.record["history"] == [[250, 50.0], [500, 10.0]]
+    assert PolicySelection.from_checkpoint({"selection": {"rule": "last"}}).record is None
+
+
+def test_validation_has_one_simulator_of_its_robots_per_group():
+    sims = make_validation_sims(noise=False)
+    assert len(sims) == len(VALIDATION_GROUPS)
+    assert all(sim.num_envs == VALIDATION_ROBOTS for sim in sims)
+    assert [sim.width for sim in sims] == [width for *_, width in VALIDATION_GROUPS]
