@@ -9,7 +9,8 @@ from offline.learning.export import TOLERANCE, export_checkpoint
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("checkpoint", help="a checkpoint of `racer train` (DIR/checkpoint.pt, or DIR)")
+    parser.add_argument("checkpoint", help="a checkpoint of `racer train` (DIR/checkpoint.pt or "
+                                           "DIR/policy.pt), or DIR (its checkpoint.pt, else its policy.pt)")
     parser.add_argument("--out", required=True, help="the ONNX policy to write, e.g. models/td3.onnx")
 
 

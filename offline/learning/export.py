@@ -176,8 +176,9 @@ def export_checkpoint(checkpoint: str | Path, out: str | Path) -> Path:
     from offline.learning.checkpoints import load_policy_module
 
     checkpoint = Path(checkpoint)
-    if checkpoint.is_dir():  # a training directory: its latest checkpoint
-        checkpoint = checkpoint / "checkpoint.pt"
+    if checkpoint.is_dir():  # a training directory: its latest checkpoint, else its policy (models/NAME/)
+        has_checkpoint = (checkpoint / "checkpoint.pt").is_file() or not (checkpoint / "policy.pt").is_file()
+        checkpoint = checkpoint / ("checkpoint.pt" if has_checkpoint else "policy.pt")
     if not checkpoint.is_file():
         raise ConfigError(f"checkpoint {checkpoint} does not exist")
     try:

@@ -4,6 +4,8 @@ a missing or foreign checkpoint is one line of error and no file."""
 from __future__ import annotations
 
 import json
+import shutil
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -52,3 +54,12 @@ def test_racer_export_refuses_a_missing_or_foreign_checkpoint(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 2 and all(line.startswith("racer export: error:") for line in err)
     assert not (tmp_path / "p.onnx").exists()
+
+
+def test_racer_export_of_a_directory_without_a_checkpoint_takes_its_policy(tmp_path, capsys):
+    shipped = Path(__file__).resolve().parents[3] / "models" / "td3" / "policy.pt"
+    (tmp_path / "td3").mkdir()
+    shutil.copy(shipped, tmp_path / "td3" / "policy.pt")
+    out = tmp_path / "td3.onnx"
+    assert racer(["export", str(tmp_path / "td3"), "--out", str(out)]) == 0
+    assert load_policy(out).contract.metadata["training_seed"] == "2"
