@@ -29,7 +29,7 @@ class PolicyConfig:
 
 @dataclass(frozen=True)
 class CameraConfig:
-    uri: str = "v4l2:auto"  # v4l2:/dev/videoN, v4l2:auto, realsense, replay:PATH
+    uri: str = "v4l2:auto"  # v4l2:/dev/videoN, v4l2:auto, realsense, realsense:FILE.db3, replay:PATH
     calibration: str | None = None  # intrinsics file; None: the camera's own intrinsics
     dictionary: str = "DICT_4X4_1000"
     marker_size_m: float | None = None  # printed black square; None: contract size x unit length
@@ -64,6 +64,7 @@ class LogConfig:
     dir: str | None = None  # field-log directory; None: $LOGS_DIRECTORY or ./runs/field
     fsync: bool = False  # fsync every cycle line too (survives power loss, costs SD-card time)
     level: str = "INFO"  # Python logging level of the daemon's messages
+    record_camera: bool = False  # record each run's camera frames beside its field log (.db3)
 
 
 @dataclass(frozen=True)

@@ -27,17 +27,24 @@ log = logging.getLogger(__name__)
 
 @dataclass(frozen=True, eq=False)
 class Frame:
-    """One camera image: BGR uint8 (H, W, 3), capture time t (monotonic clock, s), sequence number."""
+    """One camera image: BGR uint8 (H, W, 3), capture time t (s), sequence number, and where recorded the
+    depth aligned to the image, float32 metres (H, W), 0 where the camera measured nothing.
+
+    t is on the monotonic clock for a live camera and for a recording played in real time; a recording
+    read frame by frame carries its own time stamps (docs/perception.md, "Recordings and replay").
+    """
 
     image: np.ndarray
     t: float
     seq: int
+    depth_m: np.ndarray | None = None
 
 
 class FrameSource:
     """The newest frame, non-blocking; ``lost`` while the camera gives no fresh frames."""
 
     intrinsics: Intrinsics | None = None
+    ended = False  # a recording played to its end; a live camera never ends
 
     def latest(self) -> Frame | None:
         raise NotImplementedError

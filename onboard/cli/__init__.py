@@ -17,6 +17,7 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
     "onboard": ("onboard.cli.onboard", "onboard", "run the robot daemon: camera -> policy -> Kobuki at 5 Hz"),
     "detect": ("onboard.cli.detect", "onboard", "detect ArUco markers from a camera and print the state"),
     "calibrate": ("onboard.cli.calibrate", "onboard", "camera intrinsics from a ChArUco board"),
+    "record": ("onboard.cli.record", "onboard", "record a camera session as a RealSense recording (.db3)"),
     "markers": ("offline.cli.markers", "offline", "printable marker sheets (PNG and PDF) at true size"),
     "report": ("offline.cli.report", "offline", "the paper's real-world table from field-evaluation logs"),
     "track": ("offline.cli.track", "offline", "show a track spec as a top-down picture"),

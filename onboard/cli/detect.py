@@ -2,8 +2,9 @@
 
 Prints one block per new frame; with ``--json`` exactly one JSON object per frame on stdout:
 ``{"seq": n, "t": s, "detections": [{"id", "x", "z", "x_m", "z_m", "reproj_px"}], "state": [12]}``
-(x, z in track units, camera axes: x right, z forward; t the capture time on the monotonic clock).
-A replay source is read frame by frame in name order and the command ends with it.
+(x, z in track units, camera axes: x right, z forward; t the capture time: on the monotonic clock for
+a live camera, the recording's own time for a recording). A recording (replay:PATH, realsense:FILE) is
+read frame by frame, as fast as possible, and the command ends with it; --fps plays it in real time.
 """
 
 from __future__ import annotations
@@ -15,7 +16,6 @@ import time
 from onboard import contract as C
 from onboard.camera.frames import FrameSource
 from onboard.camera.intrinsics import load_calibration
-from onboard.camera.replay import ReplaySource
 from onboard.camera.uri import open_camera
 from onboard.errors import ConfigError, RacerError
 from onboard.perception.detect import DEFAULT_MARKER_SIZE_M, DEFAULT_MAX_REPROJ_PX, MarkerDetector
@@ -26,7 +26,9 @@ POLL_S = 0.005  # how often a live source is asked for a new frame
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
-        "--camera", default="v4l2:auto", help="v4l2:/dev/videoN, v4l2:auto, realsense, replay:PATH"
+        "--camera",
+        default="v4l2:auto",
+        help="v4l2:/dev/videoN, v4l2:auto, realsense, realsense:FILE, replay:PATH",
     )
     parser.add_argument("--calibration", help="intrinsics JSON file (not needed for realsense)")
     parser.add_argument(
@@ -47,7 +49,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--frames", type=int, default=None, help="stop after N frames (default: until the end)"
     )
-    parser.add_argument("--fps", type=float, default=None, help="replay in real time at this rate")
+    parser.add_argument("--fps", type=float, default=None, help="play replay:PATH in real time at this rate")
     parser.add_argument(
         "--lost-timeout-s", type=float, default=5.0, help="give up when a live camera stays lost this long"
     )
@@ -83,7 +85,7 @@ def frames(source: FrameSource, lost_timeout_s: float):
     lost_since = None
     while True:
         frame = source.latest()
-        if isinstance(source, ReplaySource) and source.ended:
+        if source.ended:
             return
         if frame is not None and frame.seq != last_seq:
             last_seq = frame.seq
@@ -98,7 +100,7 @@ def frames(source: FrameSource, lost_timeout_s: float):
 
 
 def run(args: argparse.Namespace) -> int:
-    options = {"fps": args.fps} if args.camera.startswith("replay:") else {}
+    options = {"fps": args.fps, "realtime": True} if args.fps and args.camera.startswith("replay:") else {}
     intrinsics = load_calibration(args.calibration) if args.calibration else None
     with open_camera(args.camera, **options) as source:
         intrinsics = intrinsics or source.intrinsics

@@ -20,7 +20,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add = parser.add_argument
     add("--config", metavar="FILE", help="TOML configuration (systemd/racer.toml.example)")
     add("--policy", metavar="P", help="ONNX policy file or 'pursuit' [policy.path]")
-    add("--camera", metavar="URI", help="v4l2:/dev/videoN, v4l2:auto, realsense, replay:PATH [camera.uri]")
+    add("--camera", metavar="URI", help="v4l2:DEV, v4l2:auto, realsense[:FILE.db3], replay:PATH [camera.uri]")
     add("--port", metavar="P", help="Kobuki serial port [kobuki.port, /dev/kobuki]")
     add("--calibration", metavar="FILE", help="camera intrinsics file [camera.calibration]")
     add("--log-dir", metavar="DIR", help="field-log directory [log.dir, $LOGS_DIRECTORY]")
@@ -89,7 +89,7 @@ def run(args: argparse.Namespace) -> int:
     signal.signal(signal.SIGTERM, on_signal)
     signal.signal(signal.SIGINT, on_signal)
 
-    camera = open_camera(config.camera.uri, **config.camera.options)
+    camera = open_camera(config.camera.uri, **{"realtime": True, **config.camera.options})
     try:
         intrinsics = calibration or camera.intrinsics
         if intrinsics is None:

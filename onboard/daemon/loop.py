@@ -40,6 +40,7 @@ from pathlib import Path
 import numpy as np
 
 from onboard.camera.frames import Frame
+from onboard.camera.realsense import import_pyrealsense2
 from onboard.clocks import Clock, MonotonicClock
 from onboard.config import DaemonConfig
 from onboard.daemon import safety
@@ -107,6 +108,8 @@ class Daemon:
         self.warnings = self.speeds.warnings(contract) + finish_rule_warnings(config.run)
         for note in self.warnings:
             log.warning(note)
+        if config.log.record_camera:  # a missing SDK is an error at start, not at the first run
+            import_pyrealsense2()
         self.limits = safety.SafetyLimits(period_s=self.period_s, track_pairs=config.run.pairs)
         self.safety = safety.initial_state(autostart=config.run.autostart)
         self.result = DaemonResult()
@@ -146,6 +149,9 @@ class Daemon:
                 self.clock.sleep_until(next_t)
                 if self._stop_request is not None:
                     reason = self._stop_request
+                    break
+                if self.camera.ended:  # a recording played to its end
+                    reason = "camera_ended"
                     break
                 late = self.clock.now() - next_t
                 if late > self.period_s:  # skip the missed slots instead of bursting
@@ -273,7 +279,7 @@ class Daemon:
         record = self._record(scheduled_t, seen, decision, timings)
         self._last_record = record
         if self._run is not None:
-            self._run.record(record)
+            self._run.record(record, seen.frame)
             if verdict.stopped_now:
                 self._end_run(verdict.stopped_now, self.safety.detail)
         if verdict.stopped_now:
@@ -362,7 +368,8 @@ class Daemon:
             run_index=self.result.runs + 1,
             warnings=self.warnings,
         )
-        self._run = Run.start(self.log_dir, header, self.config, t)
+        camera = (self.detector.intrinsics, 1.0 / self.period_s)
+        self._run = Run.start(self.log_dir, header, self.config, t, camera=camera)
         self.result.runs += 1
         self.result.log_paths.append(self._run.writer.path)
         log.info("run %d armed: logging to %s", self.result.runs, self._run.writer.path)

@@ -18,6 +18,8 @@ from pathlib import Path
 from typing import Any
 
 from onboard import contract as C
+from onboard.camera.frames import Frame
+from onboard.camera.recording import RunRecording
 from onboard.config import DaemonConfig, RunConfig
 from onboard.daemon.fieldlog import CycleRecord, FieldLogWriter
 from onboard.daemon.speeds import DeploymentSpeeds
@@ -65,15 +67,27 @@ class Run:
     deadline_misses: int = 0
     highest_pair: int = 0  # highest current pair index of any cycle
     max_latency_ms: float = 0.0  # the slowest frame-to-command time
+    camera: RunRecording | None = None  # the run's camera frames, with log.record_camera
 
     @classmethod
-    def start(cls, log_dir: str | Path, header: dict[str, Any], config: DaemonConfig, t: float) -> Run:
-        """A run armed at clock time ``t``: its log, named after the track and start, header written."""
-        label = f"{config.run.track}-{config.run.start or 'X'}"
-        return cls(FieldLogWriter.create(log_dir, header, label=label, fsync=config.log.fsync), started_t=t)
+    def start(
+        cls, log_dir: str | Path, header: dict[str, Any], config: DaemonConfig, t: float, *, camera=None
+    ) -> Run:
+        """A run armed at clock time ``t``: its log, named after the track and start, header written.
 
-    def record(self, cycle: CycleRecord) -> None:
-        """Count the cycle and write its line (``cycle.i`` is this run's next number)."""
+        ``camera`` (intrinsics, rate Hz) with log.record_camera: the frames go to the log's .db3 beside it.
+        """
+        label = f"{config.run.track}-{config.run.start or 'X'}"
+        writer = FieldLogWriter.create(log_dir, header, label=label, fsync=config.log.fsync)
+        if not config.log.record_camera:
+            return cls(writer, started_t=t)
+        return cls(writer, started_t=t, camera=RunRecording(writer.path.with_suffix(".db3"), *camera))
+
+    def record(self, cycle: CycleRecord, frame: Frame | None = None) -> None:
+        """Count the cycle and write its line (``cycle.i`` is this run's next number), and record its
+        camera frame where the run records them."""
+        if self.camera is not None:
+            self.camera.write(frame)
         self.cycles += 1
         self.moving_cycles += cycle.safety.move
         self.no_pair_cycles += cycle.pair is None
@@ -103,6 +117,8 @@ class Run:
             "duration_s": now_s - self.started_t,
             "ended_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         }
+        if self.camera is not None:
+            self.camera.close()
         self.writer.close(footer)
 
 
