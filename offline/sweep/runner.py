@@ -136,8 +136,23 @@ class Outcome:
     failed: int = 0
 
 
+def _check_reachable(address: str, timeout_s: float = 5.0) -> None:
+    """A HOST:PORT address where nothing listens fails in seconds (Ray itself would wait minutes)."""
+    import socket
+
+    host, _, port = address.rpartition(":")
+    if not host or not port.isdigit() or "://" in address:
+        return  # "auto", a ray:// client address: Ray's own checks
+    try:
+        socket.create_connection((host, int(port)), timeout=timeout_s).close()
+    except OSError as exc:
+        raise ConfigError(f"--address {address}: no Ray cluster there ({exc.strerror or exc})") from None
+
+
 def connect(address: str | None, num_cpus: int | None = None):
     """ray, connected: to the cluster at `address`, or to a new local Ray of this machine's CPUs."""
+    if address is not None:
+        _check_reachable(address)
     os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")  # no usage reports leave the machine
     import ray
 

@@ -114,6 +114,18 @@ def test_the_command_turns_bad_configs_and_missing_files_into_one_line_and_exit_
     assert not (tmp_path / "out").exists()  # nothing was written for a refused config
 
 
+def test_an_address_where_no_ray_listens_is_one_line_and_exit_2(tmp_path, capsys):
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]  # free once the socket is closed
+    (tmp_path / "study.toml").write_text(SMALLEST)
+    assert main(["sweep", str(tmp_path / "study.toml"), "--out", str(tmp_path / "out"),
+                 "--address", f"127.0.0.1:{port}"]) == 2
+    assert f"--address 127.0.0.1:{port}: no Ray cluster there" in capsys.readouterr().err
+
+
 def test_load_study_names_the_file(tmp_path):
     path = tmp_path / "study.toml"
     path.write_text(SMALLEST)
