@@ -63,6 +63,7 @@ class RecordedSource(FrameSource):
         self._ahead: tuple[RecordedFrame, int] | None = None  # the next frame and its index
         self._start: tuple[float, float] | None = None  # (reader's clock, recording's time) at the start
         self._last_due = 0.0  # reader's clock time the last frame came due
+        self._over = False  # frame by frame: read past the end; in real time: the last frame is shown
 
     def _next(self) -> RecordedFrame | None:
         raise NotImplementedError
@@ -75,13 +76,19 @@ class RecordedSource(FrameSource):
         self._count += 1
         return entry, self._count - 1
 
+    @property
+    def ended(self) -> bool:
+        if not self.realtime or not self._over:
+            return self._over
+        return self._clock() + DUE_TOLERANCE_S >= self._last_due + self.period_s
+
     def latest(self) -> Frame | None:
         if self.ended:
             return self._shown
         if not self.realtime:
             read = self._read()
             if read is None:
-                self.ended = True
+                self._over = True
                 return None
             (entry, index) = read
             return Frame(entry.image, entry.t, index, entry.depth_m)
@@ -102,8 +109,7 @@ class RecordedSource(FrameSource):
             self._shown = Frame(entry.image, min(due, now), index, entry.depth_m)
             self._last_due = due
             self._ahead = self._read()
-        if self._ahead is None and now >= self._last_due + self.period_s:
-            self.ended = True
+        self._over = self._ahead is None
         return self._shown
 
     @property
