@@ -1,10 +1,12 @@
-"""`racer render`: the pose argument, the start pose by default, and the detector's view beside the truth
-(in-process; tests/onboard/cli/test_detect.py runs it as a subprocess)."""
+"""`racer render`: the pose argument, the start pose by default, the detector's view beside the truth, and
+the command as a subprocess with its one-line error."""
 
 from __future__ import annotations
 
 import argparse
 import math
+import subprocess
+import sys
 
 import cv2
 import pytest
@@ -30,3 +32,23 @@ def test_the_start_pose_frame_and_what_the_detector_sees(tmp_path, capsys):
     seen = [line for line in text.splitlines() if line.strip().startswith("id")]
     assert seen and all("(true" in line for line in seen)
     assert f"{len(seen)} markers detected" in text
+
+
+def racer(*args):
+    return subprocess.run([sys.executable, "-m", "onboard.cli", *map(str, args)], capture_output=True,
+                          text=True, timeout=120)
+
+
+def test_render_writes_a_frame_the_detector_reads(tmp_path):
+    out = tmp_path / "frame.png"
+    result = racer("render", "0,-90", "--pose", "1,0.2,-5deg", "--out", out, "--detect")
+    assert result.returncode == 0, result.stderr
+    image = cv2.imread(str(out))
+    assert image.shape == (480, 640, 3)
+    assert "markers detected" in result.stdout and "id    7" in result.stdout
+
+
+def test_render_bad_output_is_one_line(tmp_path):
+    result = racer("render", "0", "--out", tmp_path / "missing" / "frame.png")
+    assert result.returncode != 0 and result.stdout == "" and "Traceback" not in result.stderr
+    assert result.stderr.strip().count("\n") == 0 and result.stderr.startswith("racer render: error:")

@@ -1,4 +1,4 @@
-"""`racer detect`, `racer render`: the JSON schema on a replay, one-line errors with non-zero exits."""
+"""`racer detect`: the JSON schema on a replay, one-line errors with non-zero exits."""
 
 from __future__ import annotations
 
@@ -107,16 +107,3 @@ def test_detect_frame_size_mismatch_is_one_line(tmp_path, calibration):
     cv2.imwrite(str(frames / "0.png"), np.zeros((720, 1280, 3), np.uint8))
     result = racer("detect", "--camera", f"replay:{frames}", "--calibration", calibration)
     assert "1280x720" in one_line_error(result, "detect")
-
-
-def test_render_writes_a_frame_the_detector_reads(tmp_path):
-    out = tmp_path / "frame.png"
-    result = racer("render", "0,-90", "--pose", "1,0.2,-5deg", "--out", out, "--detect")
-    assert result.returncode == 0, result.stderr
-    image = cv2.imread(str(out))
-    assert image.shape == (480, 640, 3)
-    assert "markers detected" in result.stdout and "id    7" in result.stdout
-
-
-def test_render_bad_output_is_one_line(tmp_path):
-    one_line_error(racer("render", "0", "--out", tmp_path / "missing" / "frame.png"), "render")
