@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import tomllib
 
 import pytest
@@ -134,3 +135,15 @@ def test_load_study_names_the_file(tmp_path):
     path.write_text(SMALLEST.replace("episodes = 40", "episodes = -1"))
     with pytest.raises(ConfigError, match=f"^{path}: \\[train\\] episodes"):
         load_study(path)
+
+
+def test_the_sweep_extra_brings_ray_and_scipy_and_the_robots_extra_stays_without_them():
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[3]
+    extras = tomllib.loads((root / "pyproject.toml").read_text())["project"]["optional-dependencies"]
+    names = {extra: {re.split(r"[<>=\[ ]", r)[0] for r in reqs} for extra, reqs in extras.items()}
+    assert {"ray", "scipy"} <= names["sweep"] and "aruco-racer[sweep]" in extras["dev"]
+    assert not {"torch", "ray", "scipy", "mujoco"} & names["onboard"]
+    pins = set((root / "constraints.txt").read_text().split())
+    assert {"ray==2.61.0", "scipy==1.17.1"} <= pins
