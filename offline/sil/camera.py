@@ -40,7 +40,7 @@ class SimCamera(FrameSource):
         self.effects = effects  # keyword arguments of MarkerRenderer.render (blur, noise, ...)
         self._all = Markers.of_track(world.track)
         self._renderer = MarkerRenderer(self._all, intrinsics)
-        self._window: slice | None = None
+        self._window: np.ndarray | None = None
         self.covered = False
         self.frozen = False
         self._frame: Frame | None = None
@@ -57,9 +57,9 @@ class SimCamera(FrameSource):
         self._frame = Frame(np.broadcast_to(grey[:, :, None], (*grey.shape, 3)), tick / CAMERA_FPS, tick)
         return self._frame
 
-    def _use_window(self, window: slice) -> None:
-        """Render only the markers of the world window (slice of the track's marker rows)."""
-        if window != self._window:
+    def _use_window(self, window: np.ndarray) -> None:
+        """Render only the markers that exist for the robot (rows of the track's marker arrays)."""
+        if self._window is None or not np.array_equal(window, self._window):
             from offline.world.render import Markers
 
             m = self._all

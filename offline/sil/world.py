@@ -59,9 +59,10 @@ class World:
     once per step. At both ends it hands over with the driver (module docstring); ``driver`` is None
     until the driver is open.
 
-    As in the simulator, the robot only meets the markers of its world window (offline/world/rules.py):
-    on a closed track (the ovals) the lap's last pairs and the finish marker lie over the start and
-    must not be seen, or touched, before the end of the lap.
+    As in the simulator, the robot only meets the markers that exist for it (offline/world/rules.py
+    world_window): on a closed track (the ovals) the lap's last pairs and the finish marker lie over
+    the start and must not be seen, or touched, before the end of the lap; where the track folds back
+    into view, the markers of the other part are there.
     """
 
     def __init__(self, track, emulator, clock: VirtualClock, *, start: str = "C",
@@ -79,7 +80,7 @@ class World:
         self.on_advance: Callable[[World], None] | None = None  # called at the end of every advance
         self._events: list[tuple[float, int, Callable[[], None]]] = []
         self.handover_timeouts = 0  # hand-overs that waited in vain (faults on the line)
-        self._window_lo, self._window_hi = world_window(track, camera_range_units)
+        self._window = world_window(track, camera_range_units)
         self._vertex = 0  # the robot's centre-line piece
         self.s = 0.0  # the robot's arc length along the centre line, units
         x, y, yaw = track.start_pose(start)
@@ -101,9 +102,9 @@ class World:
         passed = pairs_passed(track.passed_at_piece, track.next_pair_s, self._vertex, self.s)
         return float(passed / track.num_pairs)
 
-    def window(self) -> slice:
+    def window(self) -> np.ndarray:
         """The markers that exist for the robot now (indices into the track's marker arrays)."""
-        return slice(int(self._window_lo[self._vertex]), int(self._window_hi[self._vertex]))
+        return self._window.markers(self._vertex)
 
     def schedule(self, t: float, action: Callable[[], None]) -> None:
         """Run ``action`` when virtual time reaches ``t`` (s), e.g. a fault of a drill."""
@@ -156,7 +157,7 @@ class World:
         self._vertex, self.s = int(piece[0]), float(s[0])
 
     def _check_crash(self, pose) -> None:
-        """The simulator's crash rule over the markers of the robot's window."""
+        """The simulator's crash rule over the markers that exist for the robot."""
         window = self.window()
         offset = self.track.marker_xy[window] - np.asarray(pose[:2])
         if len(offset) == 0:

@@ -25,6 +25,9 @@ class TrackBank:
 
     Track t's centre-line pieces are columns t * pieces_per_track ... of `pieces` (padded with
     zero-length pieces at the finish); its markers rows 0 ... of marker_xy[t] (padded far away).
+    The markers that exist on a piece (offline/world/rules.py world_window) are its row of
+    `candidates`: `window` rows of the window, then `fold_rows` rows of fold-back markers (none on
+    most tracks), padded with a far marker.
     """
 
     def __init__(self, specs: Sequence[str], tracks: Sequence[Track], camera_range: float):
@@ -41,17 +44,26 @@ class TrackBank:
         for i, tr in enumerate(self.tracks):
             for k, name in enumerate(START_NAMES):
                 self.start[i, k] = tr.start_pose(name)
-        self.occlusion_offsets = range(1, min(OCCLUDER_SPAN, self.window - 1) + 1)
+        self.occlusion_offsets = range(1, min(OCCLUDER_SPAN, self.window - 1) + 1)  # within the window
 
     def _lay_windows(self, camera_range: float) -> None:
-        """cand_lo (T, Kc): the first marker of the window at each piece; window K: the widest."""
-        self.cand_lo = np.zeros((len(self.tracks), self.kc), dtype=np.int64)
-        widest = 1
-        for i, tr in enumerate(self.tracks):
-            lo, hi = world_window(tr, camera_range)
-            self.cand_lo[i] = np.append(lo, np.full(self.kc - len(lo), lo[-1]))
-            widest = max(widest, int((hi - lo).max()))
-        self.window = widest  # K: candidate markers per robot per step
+        """candidates (T * Kc, K + F): the markers that exist at each piece, as rows of the track's
+        marker arrays (K = window, the widest window; F = fold_rows, the most fold-back markers);
+        window_key (T * Kc,): the same number for neighbouring pieces of a track with the same row."""
+        windows = [world_window(tr, camera_range) for tr in self.tracks]
+        self.window = max(1, *(int((w.hi - w.lo).max()) for w in windows))  # K
+        self.fold_rows = max(w.fold.shape[1] for w in windows)  # F
+        pad = max(len(tr.marker_ids) for tr in self.tracks) + self.window - 1  # a padding marker's row
+        rows = np.full((len(self.tracks), self.kc, self.window + self.fold_rows), pad, dtype=np.int64)
+        for i, w in enumerate(windows):
+            k = len(w.lo)
+            inside = np.arange(self.window) < (w.hi - w.lo)[:, None]
+            rows[i, :k, : self.window] = np.where(inside, w.lo[:, None] + np.arange(self.window), pad)
+            rows[i, :k, self.window : self.window + w.fold.shape[1]] = np.where(w.fold >= 0, w.fold, pad)
+            rows[i, k:] = rows[i, k - 1]
+        self.candidates = rows.reshape(len(self.tracks) * self.kc, -1)
+        changes = np.any(self.candidates[1:] != self.candidates[:-1], axis=1)
+        self.window_key = np.cumsum(np.append(0, changes))
 
     def _lay_markers(self) -> None:
         t, mpad = len(self.tracks), max(len(tr.marker_ids) for tr in self.tracks) + self.window

@@ -8,9 +8,11 @@ A marker is detected when all of these hold -
     the line to the camera);
   - no nearer marker hides it: each marker covers an interval of horizontal and of vertical image
     slope (its two ends; its bottom and top edges seen from the camera height); a marker whose image
-    rectangle overlaps that of a nearer marker in front of the camera is hidden. Only markers at most
-    OCCLUDER_SPAN places apart in track order (3 to 4 pairs) are tested against each other: cheap,
-    and on this layout the markers that line up are those of the same side two pairs apart.
+    rectangle overlaps that of a nearer marker in front of the camera is hidden. Within the world
+    window only markers at most OCCLUDER_SPAN places apart in track order (3 to 4 pairs) are tested
+    against each other: cheap, and on this layout the markers that line up are those of the same side
+    two pairs apart. A fold-back marker (another part of the track in view, offline/world/rules.py)
+    is tested against every other marker.
 Then, optionally: Gaussian noise on x and z with a standard deviation proportional to the distance,
 and dropout of single detections. Every random draw comes from the generator the caller passes.
 """
@@ -75,13 +77,16 @@ def camera_model(camera: str | CameraModel) -> CameraModel:
     return CAMERA_PRESETS[camera]
 
 
-def see(cam: CameraModel, markers, pose: np.ndarray, occluder_offsets, rng: np.random.Generator):
+def see(cam: CameraModel, markers, pose: np.ndarray, occluder_offsets, rng: np.random.Generator,
+        fold_rows: int = 0):
     """What each robot's camera sees of its candidate markers.
 
     markers: x, y, normal x, normal y (world) and bottom edge above the camera, each (K, R) - candidate
     marker, robot - in track order; pose (R, 3) x, y, yaw. occluder_offsets: the distances in track
-    order at which markers are tested for hiding each other. Returns (x, z, visible, distance2), (K, R)
-    each: camera axes (x to the right, z along the optical axis) and squared true distances, units.
+    order at which markers are tested for hiding each other. The last fold_rows rows are markers of
+    another part of the track (offline/world/rules.py), tested against every other row. Returns
+    (x, z, visible, distance2), (K, R) each: camera axes (x to the right, z along the optical axis)
+    and squared true distances, units.
     Works on (K, R) arrays so that comparing each marker with its neighbours along the track slices
     whole contiguous rows.
     """
@@ -105,7 +110,7 @@ def see(cam: CameraModel, markers, pose: np.ndarray, occluder_offsets, rng: np.r
     n_dot_d = nx * dx + ny * dy
     cos_max = math.cos(math.radians(cam.max_facing_deg))
     visible &= (n_dot_d < 0) & (n_dot_d * n_dot_d >= cos_max * cos_max * distance2)
-    visible &= ~_hidden(lo, hi, z, occluder_offsets)
+    visible &= ~_hidden(lo, hi, z, occluder_offsets, fold_rows)
     if cam.dropout > 0:
         visible &= rng.random(visible.shape) >= cam.dropout
     if cam.noise_per_unit > 0:
@@ -133,18 +138,30 @@ def _image_rectangles(cam: CameraModel, x, z, hx, hz, bottom):
     return front, lo, hi
 
 
-def _hidden(lo, hi, z, occluder_offsets) -> np.ndarray:
-    """Markers whose image rectangle overlaps that of a nearer marker among their neighbours in track
-    order (NaN never overlaps)."""
+def _hidden(lo, hi, z, occluder_offsets, fold_rows: int) -> np.ndarray:
+    """Markers whose image rectangle overlaps that of a nearer marker (NaN never overlaps): among the
+    window's neighbours in track order, and each of the last fold_rows rows against all rows above it."""
     hidden = np.zeros(z.shape, dtype=bool)
+    k = len(z) - fold_rows  # the window's rows
     for o in occluder_offsets:
-        a, b = (slice(None), slice(None, -o)), (slice(None), slice(o, None))  # markers j - o and j
-        horizontal, vertical = (lo[a] < hi[b]) & (lo[b] < hi[a])
-        overlap = horizontal & vertical
-        a_nearer = z[:-o] < z[o:]
-        hidden[o:] |= overlap & a_nearer
-        hidden[:-o] |= overlap > a_nearer  # overlap and not a_nearer, in one operation
+        a, b = (slice(None), slice(None, k - o)), (slice(None), slice(o, k))  # markers j - o and j
+        overlap = _overlap(lo, hi, a, b)
+        a_nearer = z[: k - o] < z[o:k]
+        hidden[o:k] |= overlap & a_nearer
+        hidden[: k - o] |= overlap > a_nearer  # overlap and not a_nearer, in one operation
+    for j in range(k, len(z)):
+        a, b = (slice(None), slice(None, j)), (slice(None), slice(j, j + 1))  # markers above j, and j
+        overlap = _overlap(lo, hi, a, b)
+        a_nearer = z[:j] < z[j]
+        hidden[j] |= (overlap & a_nearer).any(axis=0)
+        hidden[:j] |= overlap > a_nearer
     return hidden
+
+
+def _overlap(lo, hi, a, b) -> np.ndarray:
+    """Whether the image rectangles of markers a and b (index tuples into lo, hi (2, K, R)) overlap."""
+    horizontal, vertical = (lo[a] < hi[b]) & (lo[b] < hi[a])
+    return horizontal & vertical
 
 
 class Latency:

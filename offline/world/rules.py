@@ -1,20 +1,29 @@
 """The world's rules, shared by the simulator (offline/world/sim.py) and the software in the loop
 (offline/sil/world.py): the world window, the crash rule and the ends of an episode.
 
-World window: the markers that exist for a robot are those from WORLD_BEHIND units behind it to
-the camera's max range + WORLD_AHEAD units ahead of it along the centre line (like the paper's Gazebo
-runs, which loaded only the current and the next segment), measured from the start of its
-centre-line piece. It keeps the visibility test cheap, and on a closed track (the ovals) the lap's
-last pairs and the finish marker, which lie over the start, appear only at the end. A robot more than
+World window (:func:`world_window`): the markers that exist for a robot. Two kinds -
+  - the window: from WORLD_BEHIND units behind the robot to the camera's max range + WORLD_AHEAD
+    units ahead of it along the centre line (like the paper's Gazebo runs, which loaded only the
+    current and the next segment), measured from the start of its centre-line piece;
+  - fold-back markers: those on another part of the track, more than REACH_ALONG (max range +
+    WORLD_AHEAD + WORLD_BEHIND) units of arc length away from every point of the robot's piece in
+    both directions (cyclically on a closed track, where arc length wraps at the lap's length), and
+    within max range + WORLD_AHEAD units of the piece in the plane: where a hairpin or an S-bend
+    comes back into the camera's range, they are seen (and hide, and are hidden) as a real camera
+    would see them.
+Only the stretch just outside the window stays hidden: on a closed track (the ovals) the lap's last
+pairs and the finish marker, which lie over the start, appear only at the end. A robot more than
 WORLD_AHEAD units off the centre line may miss markers a real camera would see; it is lost long
-before that matters.
+before that matters. The camera model (offline/world/camera.py) then decides what is seen.
 
-Crash: the true distance from the robot to a marker of its window is <= CRASH_DISTANCE_UNITS.
+Crash: the true distance from the robot to a marker that exists for it is <= CRASH_DISTANCE_UNITS.
 Episode ends (the paper): finished when the finish marker is detected; crashed (above, unless
 finished); lost after PAIR_WATCHDOG_STEPS consecutive steps without a marker pair.
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -25,23 +34,77 @@ STEP_S = 1.0 / C.CONTROL_RATE_HZ
 STEP_UNITS = C.LINEAR_SPEED_UNITS_S * STEP_S  # 0.1 units per step
 WORLD_BEHIND = 1.0  # units of track behind the robot that exist for it (none behind it is seen or hit)
 WORLD_AHEAD = 1.5  # units of track beyond the camera's max range that exist for it
+CLOSED_TOLERANCE = 1e-6  # units, rad: a centre line that comes back this close to its start closes a lap
 
 
-def world_window(track: Track, camera_range: float) -> tuple[np.ndarray, np.ndarray]:
-    """For a robot on each centre-line piece: the markers that exist for it, indices lo <= i < hi into
-    the track's marker arrays (lo (K - 1,), hi (K - 1,)). camera_range: the camera's max range, units.
+@dataclass(frozen=True)
+class WorldWindow:
+    """The markers that exist for a robot on each centre-line piece (indices into the track's
+    marker arrays): the window lo <= i < hi (lo, hi (K - 1,)) and the fold-back markers fold
+    (K - 1, F), in track order, -1 where a piece has fewer than F (F = 0: the track has none)."""
 
-    Measured from the piece's start, one piece length is added ahead: the robot may be anywhere on it.
-    """
+    lo: np.ndarray
+    hi: np.ndarray
+    fold: np.ndarray
+
+    def markers(self, piece: int) -> np.ndarray:
+        """The markers that exist for a robot on piece `piece`: the window's, then the fold-back ones."""
+        fold = self.fold[piece]
+        return np.concatenate([np.arange(self.lo[piece], self.hi[piece]), fold[fold >= 0]])
+
+
+def world_window(track: Track, camera_range: float) -> WorldWindow:
+    """The world window of every centre-line piece of `track` (module docstring). camera_range: the
+    camera's max range, units. The window is measured from the piece's start with one piece length
+    added ahead: the robot may be anywhere on it."""
     piece_s = track.centerline_s[:-1]
     lo = np.searchsorted(track.marker_s, piece_s - WORLD_BEHIND, side="left")
     hi = np.searchsorted(track.marker_s, piece_s + CENTERLINE_STEP + camera_range + WORLD_AHEAD, side="right")
-    return lo, hi
+    return WorldWindow(lo, hi, _fold_back(track, camera_range))
+
+
+def _fold_back(track: Track, camera_range: float) -> np.ndarray:
+    """fold (K - 1, F) of :class:`WorldWindow`: per piece, the markers of other parts of the track
+    within camera_range + WORLD_AHEAD of it in the plane."""
+    reach_along = camera_range + WORLD_AHEAD + WORLD_BEHIND
+    start_s, piece_length = track.centerline_s[:-1, None], np.diff(track.centerline_s)[:, None]
+    after_start = track.marker_s[None] - start_s  # (K - 1, M) units
+    lap = lap_length(track)
+    if lap is None:
+        elsewhere = (after_start - piece_length > reach_along) | (-after_start > reach_along)
+    else:  # after_start in [0, lap): ahead of the piece by after_start - its length, behind by the rest
+        after_start = np.mod(after_start, lap)
+        elsewhere = (after_start - piece_length > reach_along) & (lap - after_start > reach_along)
+    near = _distance_to_pieces(track.pieces, track.marker_xy) <= camera_range + WORLD_AHEAD
+    found = elsewhere & near
+    fold = np.full((len(found), int(found.sum(axis=1).max(initial=0))), -1, dtype=np.int64)
+    for piece in np.flatnonzero(found.any(axis=1)):
+        markers = np.flatnonzero(found[piece])
+        fold[piece, : len(markers)] = markers
+    return fold
+
+
+def _distance_to_pieces(pieces: np.ndarray, xy: np.ndarray) -> np.ndarray:
+    """(K - 1, M) distances from each centre-line piece (a pieces table) to each point xy (M, 2), units."""
+    ax, ay, abx, aby, length2 = (row[:, None] for row in pieces[:5])
+    rx, ry = xy[None, :, 0] - ax, xy[None, :, 1] - ay
+    t = np.clip((rx * abx + ry * aby) / length2, 0.0, 1.0)
+    return np.hypot(rx - t * abx, ry - t * aby)
+
+
+def lap_length(track: Track) -> float | None:
+    """The arc length after which a closed track's centre line passes its start again along the start
+    heading (units; the ovals: pair 90's midpoint), or None for an open track."""
+    line, heading = track.centerline, np.arctan2(track.pieces[3], track.pieces[2])
+    back = np.hypot(*(line[1:-1] - line[0]).T) < CLOSED_TOLERANCE
+    same_heading = np.abs(np.angle(np.exp(1j * (heading[1:] - heading[0])))) < CLOSED_TOLERANCE
+    closes = np.flatnonzero(back & same_heading) + 1
+    return float(track.centerline_s[closes[0]]) if closes.size else None
 
 
 def crash_rule(distance2: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The crash rule over squared true distances (K, R) from each robot to the markers of its window
-    (units^2): (nearest marker's row (R,), its squared distance (R,), crashed (R,) bool)."""
+    """The crash rule over squared true distances (K, R) from each robot to the markers that exist for
+    it (units^2): (nearest marker's row (R,), its squared distance (R,), crashed (R,) bool)."""
     nearest = np.argmin(distance2, axis=0)
     nearest2 = np.take_along_axis(distance2, nearest[None], axis=0)[0]
     return nearest, nearest2, nearest2 <= C.CRASH_DISTANCE_UNITS**2

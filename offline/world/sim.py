@@ -113,15 +113,14 @@ class BatchSim:
         """Per-robot copies of their track's markers (each episode may noise them afresh): x, y, normal
         x, normal y (world) and bottom edge above the camera, packed so that one `take` reads all five.
         float32: relative positions of a few units need no more, and the camera runs twice as fast."""
-        n, k, mpad = self.num_envs, self.window, self._bank.marker_ids.shape[1]
-        self._offsets = np.arange(k)
+        n, k, mpad = self.num_envs, self._bank.candidates.shape[1], self._bank.marker_ids.shape[1]
         self._row_base = np.arange(n) * mpad
         self._markers = np.zeros((5, n, mpad), dtype=np.float32)
         self._mx, self._my, self._nx, self._ny, self._bottom = self._markers
         self._ids = np.full((n, mpad), -1, dtype=ID_DTYPE)
         self._cache = np.zeros((5, k, n), dtype=np.float32)  # the same, for the markers that exist now
         self._cache_ids = np.full((k, n), -1, dtype=ID_DTYPE)
-        self._cache_start = np.full(n, -1, dtype=np.int64)  # window start each cache column holds
+        self._cache_key = np.full(n, -1, dtype=np.int64)  # the bank's window_key each cache column holds
 
     def _init_first_views(self) -> None:
         """When a reset draws nothing at random (no track noise, no detection noise or dropout, no
@@ -302,7 +301,7 @@ class BatchSim:
         self._nx[rows], self._ny[rows] = np.cos(yaw), np.sin(yaw)
         self._bottom[rows] = bank.marker_height[tr] - C.MARKER_SIZE_UNITS / 2.0 - self.camera.height
         self._ids[rows] = bank.marker_ids[tr]
-        self._cache_start[rows] = -1
+        self._cache_key[rows] = -1
 
     def _remembered_first_view(self, rows: np.ndarray, tr: np.ndarray, start: np.ndarray) -> None:
         """The first views of (track, start) worked out before, copied; the others worked out now."""
@@ -365,21 +364,22 @@ class BatchSim:
         distances (K, R) to the markers that exist for the robot."""
         *markers, ids = self._candidates(rows)
         pose = self._pose[rows].astype(np.float32)
-        x, z, visible, distance2 = see(self.camera, markers, pose, self._bank.occlusion_offsets, self.rng)
+        offsets, fold_rows = self._bank.occlusion_offsets, self._bank.fold_rows
+        x, z, visible, distance2 = see(self.camera, markers, pose, offsets, self.rng, fold_rows)
         return ids.T, x.T, z.T, visible.T, distance2
 
     def _candidates(self, rows):
         """The markers that exist for each robot now, (K, R) arrays: x, y, normal x, normal y, bottom, id.
 
-        Kept in (K, N) caches and refreshed only for robots whose window moved (every few steps).
+        Kept in (K, N) caches and refreshed only for robots whose window changed (every few steps).
         """
-        start = self._bank.cand_lo.take(self._piece)
-        moved = np.flatnonzero(start != self._cache_start)
+        key = self._bank.window_key.take(self._piece)
+        moved = np.flatnonzero(key != self._cache_key)
         if moved.size:
-            flat = self._offsets[:, None] + (self._row_base[moved] + start[moved])
+            flat = self._bank.candidates[self._piece[moved]].T + self._row_base[moved]
             self._cache[:, :, moved] = self._markers.reshape(5, -1).take(flat, axis=1)
             self._cache_ids[:, moved] = self._ids.take(flat)
-            self._cache_start[moved] = start[moved]
+            self._cache_key[moved] = key[moved]
         return (*self._cache[:, :, rows], self._cache_ids[:, rows])
 
 

@@ -49,13 +49,16 @@ def test_crash_rule_takes_the_nearest_marker_of_the_window():
     assert C.CRASH_DISTANCE_UNITS == 0.5
 
 
-@pytest.mark.parametrize("spec, start", [("oval-acw", "L"), ("-90,45", "R"), ("right", "C")])
+@pytest.mark.parametrize("spec, start", [
+    ("oval-acw", "L"), ("-90,45", "R"), ("right", "C"),
+    ("180@5x20", "C"), ("0x5,-135@6x20,60@14", "R"), ("0x5,-180@2x8,-180@4x12,0x10", "C"),  # fold back
+])
 def test_the_software_in_the_loop_and_the_simulator_agree_on_a_pose(spec, start):
-    """Along a drive: the same piece, arc length, progress, window and crash answer in both."""
+    """Along a drive: the same piece, arc length, progress, markers that exist and crash answer in both."""
     track = build_track(spec)
     sim = BatchSim(1, tracks=[spec], starts=start, seed=0, autoreset=False)
     sim.reset()
-    lo, hi = world_window(track, sim.camera.max_range)
+    window = world_window(track, sim.camera.max_range)
     with KobukiEmulator(stepped=True) as emulator:
         world = World(track, emulator, VirtualClock(), start=start)
         for step in range(60):
@@ -66,7 +69,9 @@ def test_the_software_in_the_loop_and_the_simulator_agree_on_a_pose(spec, start)
             assert world._vertex == sim._vertex[0]
             assert world.s == pytest.approx(sim._s[0], abs=1e-9)
             assert world.progress() == pytest.approx(info["progress"][0])
-            assert world.window() == slice(int(lo[world._vertex]), int(hi[world._vertex]))
+            np.testing.assert_array_equal(world.window(), window.markers(world._vertex))
+            sim_ids = sim.detect()[0][0]
+            assert sorted(sim_ids[sim_ids >= 0]) == sorted(track.marker_ids[world.window()])
             assert (world.crash is not None) == bool(info["crashed"][0])
             if terminated[0] or truncated[0]:
                 break
