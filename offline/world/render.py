@@ -17,8 +17,10 @@ docs/simulator.md).
 A marker with a corner behind the near plane is skipped; the back of a marker that faces away is
 drawn as a plain grey board (it still hides what is behind it).
 
-Effects (keyword arguments of ``render``): motion blur, Gaussian noise, brightness and contrast, and
-occluding rectangles.
+Effects (keyword arguments of ``render``): the robot's own motion during the exposure (``Motion``: each
+marker smeared along its image path, rows skewed by a rolling shutter), a uniform line blur, Gaussian
+noise, brightness and contrast, and occluding rectangles. The camera's photometry, sensor noise and
+lens distortion on top of these frames are offline/world/imaging.py's.
 """
 
 from __future__ import annotations
@@ -41,6 +43,8 @@ BACK_GREY = 90  # the unprinted back of a marker's board
 _CELL_LEVELS = (1, 2, 4, 8, 16, 32, 64)  # texture pixels per marker bit cell
 _SUPERSAMPLE_PX = 128  # small markers are warped at up to this size, then area-averaged
 _MAX_SUPERSAMPLE = 4
+_VELOCITY_STEP_S = 0.005  # image velocities are central differences over +/- this
+_MIN_SMEAR_PX = 0.25  # shorter smears leave the pixels as they are
 
 
 @dataclass(frozen=True)
@@ -61,6 +65,47 @@ class Markers:
             np.asarray(track.marker_normal_yaw, dtype=np.float64).reshape(-1),
             np.asarray(track.marker_height, dtype=np.float64).reshape(-1),
         )
+
+
+@dataclass(frozen=True)
+class Motion:
+    """The robot's own motion during one frame: what smears and skews the markers in the image.
+
+    v_units_s forward speed, w_rad_s yaw rate (positive to the left), held over the frame;
+    exposure_s each row's exposure time; readout_s the rolling shutter's top-to-bottom row delay
+    (0 = a global shutter).
+    """
+
+    v_units_s: float = 0.0
+    w_rad_s: float = 0.0
+    exposure_s: float = 0.0
+    readout_s: float = 0.0
+
+    @property
+    def moves(self) -> bool:
+        """Whether the frame is smeared or skewed at all."""
+        return bool((self.v_units_s or self.w_rad_s) and (self.exposure_s or self.readout_s))
+
+    def pose_at(self, pose, dt_s: float) -> tuple[float, float, float]:
+        """The pose dt_s after ``pose`` on the arc of constant (v, w), world units and rad."""
+        mid_yaw = float(pose[2]) + 0.5 * self.w_rad_s * dt_s
+        step = self.v_units_s * dt_s
+        return (float(pose[0]) + step * math.cos(mid_yaw), float(pose[1]) + step * math.sin(mid_yaw),
+                float(pose[2]) + self.w_rad_s * dt_s)
+
+
+@dataclass(frozen=True)
+class _Layout:
+    """The markers a frame draws, far to near (V of them), and where: see MarkerRenderer._layout."""
+
+    drawn: np.ndarray  # (V,) rows of the marker arrays
+    corners_px: np.ndarray  # (V, 4, 2) the black square's TL TR BR BL
+    shortest: np.ndarray  # (V,) shortest side, px
+    lo: np.ndarray  # (V, 2) box corner x0, y0 px
+    hi: np.ndarray  # (V, 2) box corner x1, y1 px (exclusive)
+    factors: np.ndarray  # (V,) supersampling factor
+    facing: np.ndarray  # (M,) > 0 where the printed face looks toward the camera
+    smear_px: np.ndarray  # (V, 2) the line each marker moves along during the exposure
 
 
 def camera_axes(pose) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -173,14 +218,16 @@ class MarkerRenderer:
 
     # --- drawing ----------------------------------------------------------------------------------
     def _draw_marker(
-        self, grey: np.ndarray, marker_id: int, corners_px: np.ndarray, box, factor: int, edge_px: float
+        self, grey: np.ndarray, marker_id: int, corners_px: np.ndarray, box, factor: int, edge_px: float,
+        smear_px=(0.0, 0.0),
     ) -> None:
         """Warp one marker's texture into ``grey`` within ``box`` (x0, y0, x1, y1) px.
 
         corners_px (4, 2) are the black square's TL TR BR BL, edge_px its shortest side. A camera pixel
         integrates light over its area and corner detectors are tuned for that, so the box is warped at
         ``factor`` times the resolution and area-averaged down: edges land within a few hundredths of a
-        pixel of the projected geometry.
+        pixel of the projected geometry. smear_px (dx, dy): the line the marker moves along during the
+        exposure; the warped marker (grey and coverage alike) is averaged along it.
         """
         x0, y0, x1, y1 = box
         # Magnify the texture, never minify it: bilinear magnification keeps each edge where it belongs.
@@ -204,6 +251,8 @@ class MarkerRenderer:
         )
         if factor > 1:
             patch = cv2.resize(patch, (x1 - x0, y1 - y0), interpolation=cv2.INTER_AREA)
+        if math.hypot(*smear_px) >= _MIN_SMEAR_PX:
+            patch = cv2.filter2D(patch, -1, smear_kernel(*smear_px), borderType=cv2.BORDER_CONSTANT)
         # Outside the texture both channels fall to 0 together: channel 0 is grey premultiplied by coverage.
         # region * (255 - coverage) / 255 rounded (never a tie: 255 is odd), plus grey, saturated at 255.
         region = grey[y0:y1, x0:x1]
@@ -225,15 +274,41 @@ class MarkerRenderer:
         contrast: float = 1.0,
         occluders: Sequence[tuple[float, float, float, float]] = (),
         seed: int | None = None,
+        motion: Motion | None = None,
     ) -> np.ndarray:
         """The camera image (H, W) grey uint8 from robot pose (x, y, yaw) world units/rad.
 
         motion_blur_px: length of a linear blur (0 = none) along motion_blur_angle_deg (0 = horizontal,
         as a turning robot smears); noise_std: Gaussian noise, grey levels; brightness (added, grey
         levels) and contrast (multiplied about mid-grey); occluders: dark rectangles (x0, y0, x1, y1)
-        in pixels drawn over the markers; seed: the noise's random seed.
+        in pixels drawn over the markers; seed: the noise's random seed. motion: the robot's own
+        motion during the exposure (:class:`Motion`; ``pose`` is the pose at the middle of the centre
+        row's exposure): each marker is smeared along its image path and skewed by the rolling shutter.
         """
         grey = self._background.copy()
+        layout = self._layout(pose, motion)
+        for v, j in enumerate(layout.drawn):
+            lo, hi = layout.lo[v], layout.hi[v]
+            if hi[0] <= lo[0] or hi[1] <= lo[1]:
+                continue  # outside the image
+            marker_id = int(self.markers.ids[j]) if layout.facing[j] > 0 else -1  # -1: the board's back
+            box = (int(lo[0]), int(lo[1]), int(hi[0]), int(hi[1]))
+            self._draw_marker(grey, marker_id, layout.corners_px[v], box, int(layout.factors[v]),
+                              float(layout.shortest[v]), layout.smear_px[v])
+        for x0, y0, x1, y1 in occluders:
+            cv2.rectangle(grey, (int(x0), int(y0)), (int(x1), int(y1)), 40, thickness=-1)
+        if contrast != 1.0 or brightness != 0.0:
+            grey = cv2.convertScaleAbs(grey, alpha=contrast, beta=brightness + 127.5 * (1.0 - contrast))
+        if motion_blur_px >= 1.0:
+            grey = cv2.filter2D(grey, -1, _line_kernel(motion_blur_px, motion_blur_angle_deg))
+        if noise_std > 0:
+            rng = np.random.default_rng(seed)
+            noisy = grey + rng.standard_normal(grey.shape, dtype=np.float32) * np.float32(noise_std)
+            grey = np.clip(noisy, 0, 255).astype(np.uint8)
+        return grey
+
+    def _layout(self, pose, motion: Motion | None) -> _Layout:
+        """Which markers are drawn from ``pose``, far to near, and where (corners, boxes, supersampling)."""
         corners = self.marker_corners_camera(pose)  # (M, 4, 3)
         centres = corners.mean(axis=1)
         eye = np.array([float(pose[0]), float(pose[1]), self.camera_height_units])
@@ -250,31 +325,33 @@ class MarkerRenderer:
         drawn = np.flatnonzero(in_front & ahead)
         drawn = drawn[np.argsort(-centres[drawn, 2], kind="stable")]  # painter's order: far to near
         corners_px = self._project(corners[drawn])  # (V, 4, 2)
+        smear = np.zeros((len(drawn), 2))
+        if motion is not None and motion.moves:
+            corners_px, smear = self._apply_motion(pose, motion, drawn, corners_px)
         edges = np.hypot(*np.moveaxis(corners_px - corners_px[:, [3, 0, 1, 2]], -1, 0))  # (V, 4) px
-        shortest = edges.min(axis=1)
         reach = edges.max(axis=1) * (self.pad_size_units / self.marker_size_units - 1.0) + 2.0
-        h, w = grey.shape
+        reach = reach + 0.5 * np.hypot(smear[:, 0], smear[:, 1])
+        h, w = self._background.shape
         lo = np.maximum(np.floor(corners_px.min(axis=1) - reach[:, None]), 0).astype(int)
         hi = np.minimum(np.ceil(corners_px.max(axis=1) + reach[:, None]) + 1, (w, h)).astype(int)
         factors = np.clip(_SUPERSAMPLE_PX // np.maximum((hi - lo).max(axis=1), 1), 1, _MAX_SUPERSAMPLE)
-        for v, j in enumerate(drawn):
-            if hi[v, 0] <= lo[v, 0] or hi[v, 1] <= lo[v, 1]:
-                continue  # outside the image
-            marker_id = int(self.markers.ids[j]) if facing[j] > 0 else -1  # -1: the board's back
-            box = (int(lo[v, 0]), int(lo[v, 1]), int(hi[v, 0]), int(hi[v, 1]))
-            self._draw_marker(grey, marker_id, corners_px[v], box, int(factors[v]), float(shortest[v]))
-        for x0, y0, x1, y1 in occluders:
-            cv2.rectangle(grey, (int(x0), int(y0)), (int(x1), int(y1)), 40, thickness=-1)
-        if contrast != 1.0 or brightness != 0.0:
-            grey = cv2.convertScaleAbs(grey, alpha=contrast, beta=brightness + 127.5 * (1.0 - contrast))
-        if motion_blur_px >= 1.0:
-            grey = cv2.filter2D(grey, -1, _line_kernel(motion_blur_px, motion_blur_angle_deg))
-        if noise_std > 0:
-            rng = np.random.default_rng(seed)
-            noisy = grey + rng.standard_normal(grey.shape, dtype=np.float32) * np.float32(noise_std)
-            grey = np.clip(noisy, 0, 255).astype(np.uint8)
-        return grey
+        return _Layout(drawn, corners_px, edges.min(axis=1), lo, hi, factors, facing, smear)
 
+    def _apply_motion(self, pose, motion: Motion, drawn, corners_px):
+        """Corners moved by the rolling shutter, and each marker's smear over the exposure (V, 2) px.
+
+        Each corner's image velocity (px/s) comes from projecting it from the poses a few ms either
+        side of ``pose``. Row y is exposed around (y / H - 0.5) * readout_s after the centre row, so a
+        corner moves by its velocity times that (an affine skew of the marker, drawn exactly by the
+        warp through the moved corners); during the exposure the marker's centre travels its mean
+        velocity times exposure_s, the line it is smeared along.
+        """
+        dt = _VELOCITY_STEP_S
+        ahead = self._project(self.marker_corners_camera(motion.pose_at(pose, dt))[drawn])
+        behind = self._project(self.marker_corners_camera(motion.pose_at(pose, -dt))[drawn])
+        velocity = (ahead - behind) / (2.0 * dt)  # (V, 4, 2) px/s
+        row_time = (corners_px[..., 1:] / self.intrinsics.height - 0.5) * motion.readout_s
+        return corners_px + velocity * row_time, velocity.mean(axis=1) * motion.exposure_s
 
 def _line_kernel(length_px: float, angle_deg: float) -> np.ndarray:
     """A normalised linear motion-blur kernel of ``length_px`` pixels at ``angle_deg``."""
@@ -286,6 +363,26 @@ def _line_kernel(length_px: float, angle_deg: float) -> np.ndarray:
     p0 = (round(c - dx * half), round(c - dy * half))
     p1 = (round(c + dx * half), round(c + dy * half))
     cv2.line(kernel, p0, p1, 1.0, thickness=1)
+    return kernel / kernel.sum()
+
+
+def smear_kernel(dx_px: float, dy_px: float) -> np.ndarray:
+    """A normalised kernel averaging along the segment from -(dx, dy) / 2 to (dx, dy) / 2 px.
+
+    Points every quarter pixel along the segment are spread bilinearly over their four neighbours, so
+    the smear has its true sub-pixel length; the kernel is point-symmetric about its centre, so
+    OpenCV's correlation (filter2D) is the convolution.
+    """
+    length = math.hypot(dx_px, dy_px)
+    half_x, half_y = (int(math.ceil(0.5 * abs(d))) + 1 for d in (dx_px, dy_px))
+    kernel = np.zeros((2 * half_y + 1, 2 * half_x + 1), dtype=np.float32)
+    t = np.linspace(-0.5, 0.5, max(2, int(math.ceil(4 * length)) + 1))
+    x, y = half_x + t * dx_px, half_y + t * dy_px
+    x0, y0 = np.floor(x).astype(int), np.floor(y).astype(int)
+    fx, fy = x - x0, y - y0
+    for ox, oy, weight in ((0, 0, (1 - fx) * (1 - fy)), (1, 0, fx * (1 - fy)), (0, 1, (1 - fx) * fy),
+                           (1, 1, fx * fy)):
+        np.add.at(kernel, (y0 + oy, x0 + ox), weight)
     return kernel / kernel.sum()
 
 

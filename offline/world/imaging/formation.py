@@ -1,0 +1,164 @@
+"""The camera's image formation on top of the renderer: light, exposure, gain, glare, lens, sensor.
+
+offline/world/render.py draws what a pinhole camera would see of the markers in one instant, smeared
+and skewed by the robot's motion when given a :class:`~offline.world.render.Motion`. An
+:class:`ImageFormation` turns that into the frame a D435 colour sensor gives under one episode's
+conditions (offline/world/conditions.py ConditionSample), in this order:
+
+1. scene light: the renderer's grey g (0..255) is the lab's light off paper; black ink reflects
+   INK_REFLECTANCE of what the white pad does, so the light reaching the sensor is
+   ``b + (1 - b) g / 255`` of a white pad's (b = INK_REFLECTANCE);
+2. glare: a specular highlight on a pad seen from near the direction in which it mirrors the room's
+   lights (a direction fixed per marker, within GLARE_SPREAD_DEG of its normal; a Gaussian lobe of
+   GLARE_LOBE_DEG around it), a Gaussian spot whose peak is ``glare`` times a white pad's light times
+   the square of the cosine between the pad's normal and the line of sight;
+3. lens distortion: the calibration's (k1, k2, p1, p2, k3) applied with a remap (each output pixel
+   reads the pinhole image where cv2.undistortPoints puts it), when the conditions ask for it;
+4. exposure: the signal in grey levels is ``255 * light * gain * exposure_ms / REFERENCE_EXPOSURE_MS``
+   times that, saturating at 255 (a white pad in the lab's light at the reference exposure and gain 1
+   is full white, as the renderer draws it);
+5. sensor noise: shot noise (variance SHOT_NOISE_VARIANCE * gain * signal, grey levels squared) plus
+   read noise (``read_noise * gain``), then quantised to uint8. Noise is cut from a bank of
+   normal draws made once per camera (seeded), at a per-frame offset drawn from (seed, frame index):
+   the same seed and frame index give the same frame, and drawing 300 k normals per frame is avoided.
+
+Motion blur and rolling shutter (drawn by the renderer): :meth:`ImageFormation.motion` is the
+Motion for the robot's (v, w) during the frame, with the condition's exposure and readout. To first
+order a marker at camera-axis (x, z) smears horizontally by :func:`blur_length_px` (rotation
+``w t fx (1 + (x / z)^2)`` and translation ``v t fx x / z^2``, signed, added); the tests hold the
+rendered smear to this closed form and the simulator's camera uses it.
+"""
+
+from __future__ import annotations
+
+import math
+
+import cv2
+import numpy as np
+
+from offline.world.render import Motion
+from onboard.camera.intrinsics import Intrinsics
+
+REFERENCE_EXPOSURE_MS = 25.0  # the exposure at which the lab's light at gain 1 fills a white pad
+INK_REFLECTANCE = 0.05  # matte black toner against white paper (estimate: 4-8 %)
+SHOT_NOISE_VARIANCE = 4.0 / 255.0  # grey levels^2 per grey level at gain 1: std 2 at white (estimate)
+GLARE_SIGMA_PADS = 0.18  # the highlight's std as a fraction of the pad's side
+GLARE_SPREAD_DEG = 40.0  # a pad's reflection of the lights comes from within +/- this of its normal
+GLARE_LOBE_DEG = 12.0  # and is seen within about this (std) of that direction (estimate)
+_BANK_MARGIN = 64  # the noise bank is this many pixels larger than a frame each way
+
+
+def blur_length_px(v_units_s, w_rad_s, exposure_s, fx_px, x, z):
+    """Signed horizontal smear (px) of a point at camera-axis x (right), z (forward), track units,
+    while the robot moves at v (units/s forward) and w (rad/s, left positive) for exposure_s."""
+    x, z = np.asarray(x, dtype=np.float64), np.asarray(z, dtype=np.float64)
+    slope = x / z
+    return fx_px * exposure_s * (w_rad_s * (1.0 + slope * slope) + v_units_s * x / (z * z))
+
+
+def pinhole_of(intrinsics: Intrinsics) -> Intrinsics:
+    """The same camera without lens distortion (what the renderer draws before the lens is applied)."""
+    k = intrinsics.camera_matrix
+    return Intrinsics.pinhole(intrinsics.width, intrinsics.height, k[0, 0], k[1, 1], k[0, 2], k[1, 2])
+
+
+def distortion_maps(intrinsics: Intrinsics) -> tuple[np.ndarray, np.ndarray]:
+    """cv2.remap maps that distort a pinhole image: output pixel (u, v) reads the pinhole image at
+    cv2.undistortPoints((u, v)), in fixed point (cv2.convertMaps) for a fast remap."""
+    w, h = intrinsics.width, intrinsics.height
+    grid = np.stack(np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64)), axis=-1)
+    k = intrinsics.camera_matrix
+    source = cv2.undistortPoints(grid.reshape(-1, 1, 2), k, intrinsics.dist_coeffs, P=k).reshape(h, w, 2)
+    return cv2.convertMaps(source.astype(np.float32), None, cv2.CV_16SC2)
+
+
+class ImageFormation:
+    """One episode's camera: the conditions' light, exposure, gain, glare, lens and noise.
+
+    ``sample`` is a ConditionSample (offline/world/conditions.py); ``intrinsics`` the calibration the
+    detector uses (its distortion is applied when sample.lens_distortion); ``seed`` seeds the noise.
+    Render frames with a renderer built on :attr:`render_intrinsics` and :meth:`render`.
+    """
+
+    def __init__(self, sample, intrinsics: Intrinsics, *, seed: int = 0):
+        self.sample = sample
+        self.intrinsics = intrinsics
+        self.seed = int(seed)
+        distorted = bool(sample.lens_distortion) and bool(np.any(intrinsics.dist_coeffs))
+        self.render_intrinsics = pinhole_of(intrinsics) if distorted else intrinsics
+        self._maps = distortion_maps(intrinsics) if distorted else None
+        self.scale = sample.light * sample.gain * sample.exposure_ms / REFERENCE_EXPOSURE_MS
+        self.read_std = sample.read_noise * sample.gain
+        self.noisy = self.read_std > 0 or sample.exposure_ms > 0
+        bank_shape = (intrinsics.height + _BANK_MARGIN, intrinsics.width + _BANK_MARGIN)
+        self._bank = np.random.default_rng(self.seed).standard_normal(bank_shape, dtype=np.float32)
+
+    @property
+    def is_identity(self) -> bool:
+        """True for the ideal conditions: frames are the renderer's, untouched."""
+        return bool(self.sample.is_ideal)
+
+    def motion(self, v_units_s: float, w_rad_s: float) -> Motion:
+        """The renderer's Motion for the robot's (v units/s, w rad/s) during a frame."""
+        s = self.sample
+        return Motion(float(v_units_s), float(w_rad_s), s.exposure_ms / 1000.0, s.rolling_shutter_ms / 1000.0)
+
+    def render(self, renderer, pose, v_units_s: float = 0.0, w_rad_s: float = 0.0, frame_index: int = 0):
+        """The frame (H, W) grey uint8 from pose (x, y, yaw) at the middle of the exposure."""
+        if self.is_identity:
+            return renderer.render_grey(pose)
+        grey = renderer.render_grey(pose, motion=self.motion(v_units_s, w_rad_s))
+        return self.expose(grey, renderer, pose, frame_index)
+
+    def expose(self, grey: np.ndarray, renderer, pose, frame_index: int = 0) -> np.ndarray:
+        """Steps 1-5 of the module docstring on a rendered pinhole frame (H, W) uint8."""
+        b = INK_REFLECTANCE
+        light = np.multiply(grey, np.float32((1.0 - b) / 255.0), dtype=np.float32)
+        light += np.float32(b)
+        if self.sample.glare > 0:
+            self._add_glare(light, renderer, pose)
+        if self._maps is not None:
+            light = cv2.remap(light, *self._maps, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+        signal = cv2.min(light * np.float32(255.0 * self.scale), 255.0)
+        if self.noisy:
+            signal += self._noise(signal, frame_index)
+        np.clip(signal, 0.0, 255.0, out=signal)
+        return (signal + np.float32(0.5)).astype(np.uint8)
+
+    def _noise(self, signal: np.ndarray, frame_index: int) -> np.ndarray:
+        """Shot and read noise for this signal (grey levels), cut from the bank at a seeded offset."""
+        h, w = signal.shape
+        dy, dx = np.random.default_rng((self.seed, int(frame_index))).integers(0, _BANK_MARGIN, size=2)
+        variance = signal * np.float32(SHOT_NOISE_VARIANCE * self.sample.gain)
+        variance += np.float32(self.read_std * self.read_std)
+        return cv2.sqrt(variance) * self._bank[dy : dy + h, dx : dx + w]
+
+    def _add_glare(self, light: np.ndarray, renderer, pose) -> None:
+        """A Gaussian highlight on every pad in front of the camera that faces it (in place)."""
+        m = renderer.markers
+        centres = renderer.marker_centres_camera(pose)  # (M, 3) camera axes, units
+        to_marker = m.xy - np.asarray(pose[:2], dtype=np.float64)
+        facing = -(to_marker[:, 0] * np.cos(m.normal_yaw) + to_marker[:, 1] * np.sin(m.normal_yaw))
+        facing /= np.maximum(np.hypot(to_marker[:, 0], to_marker[:, 1]), 1e-9)  # cos, line of sight
+        # A lamp's reflection reaches the camera only from around one direction per pad: its
+        # direction is the pad's normal turned by a fixed angle per marker id, the lobe GLARE_LOBE_DEG.
+        bearing = np.arctan2(-to_marker[:, 1], -to_marker[:, 0])  # from the pad to the camera
+        mirror = m.normal_yaw + np.radians(GLARE_SPREAD_DEG) * (np.modf(m.ids * 0.7548777)[0] - 0.5) * 2
+        off = np.angle(np.exp(1j * (bearing - mirror)))
+        strength = self.sample.glare * facing**2 * np.exp(-0.5 * (off / np.radians(GLARE_LOBE_DEG)) ** 2)
+        cam = renderer.intrinsics  # the pinhole camera the frame was drawn with
+        h, w = light.shape
+        for j in np.flatnonzero((centres[:, 2] > 0.2) & (facing > 0) & (strength > 0.01)):
+            pad_px = cam.fx * renderer.pad_size_units / centres[j, 2]
+            # Where on the pad the highlight sits: fixed per marker id, within the middle of the pad.
+            u, v = math.modf(m.ids[j] * 0.6180339)[0] - 0.5, math.modf(m.ids[j] * 0.4142135)[0] - 0.5
+            cx = cam.fx * centres[j, 0] / centres[j, 2] + cam.cx + 0.5 * u * pad_px
+            cy = cam.fy * centres[j, 1] / centres[j, 2] + cam.cy + 0.5 * v * pad_px
+            sigma = max(GLARE_SIGMA_PADS * pad_px, 0.5)
+            x0, x1 = max(int(cx - 3 * sigma), 0), min(int(cx + 3 * sigma) + 1, w)
+            y0, y1 = max(int(cy - 3 * sigma), 0), min(int(cy + 3 * sigma) + 1, h)
+            if x1 <= x0 or y1 <= y0:
+                continue
+            gx = np.exp(-0.5 * ((np.arange(x0, x1) - cx) / sigma) ** 2)
+            gy = np.exp(-0.5 * ((np.arange(y0, y1) - cy) / sigma) ** 2)
+            light[y0:y1, x0:x1] += (strength[j] * np.outer(gy, gx)).astype(np.float32)
