@@ -25,19 +25,27 @@ class SimCamera(FrameSource):
 
     Frames are rendered lazily, only when read, by offline/world/render.py from the true pose the world
     recorded at that tick, with the markers that exist for the robot then (World.window); their
-    timestamps are the tick times on the virtual clock. Faults for the drills: ``covered`` (a hand over
-    the lens: a dark frame without markers) and ``frozen`` (the source keeps handing out the last
-    frame it had, with its old timestamp, as a hung camera driver does). A frame's BGR image is its grey
-    render seen as three channels of one plane (a read-only view, no copy), which the detector reads
-    without a colour conversion.
+    timestamps are the tick times on the virtual clock. Under non-ideal ``conditions`` (one episode's
+    ConditionSample) each frame is formed by offline/world/imaging/formation.py: smeared and skewed by
+    the robot's motion, exposed, noised (seeded by ``seed`` and the tick) and distorted by the lens.
+    Faults for the drills: ``covered`` (a hand over the lens: a dark frame without markers) and
+    ``frozen`` (the source keeps handing out the last frame it had, with its old timestamp, as a hung
+    camera driver does). A frame's BGR image is its grey render seen as three channels of one plane (a
+    read-only view, no copy), which the detector reads without a colour conversion.
     """
 
-    def __init__(self, world: World, intrinsics: Intrinsics, **effects):
+    def __init__(self, world: World, intrinsics: Intrinsics, *, conditions=None, seed: int = 0, **effects):
+        from offline.world.imaging.formation import ImageFormation
         from offline.world.render import MarkerRenderer, Markers
 
         self.world = world
         self.intrinsics = intrinsics
         self.effects = effects  # keyword arguments of MarkerRenderer.render (blur, noise, ...)
+        # The episode's conditions (a ConditionSample; None = ideal: the renderer's frames as they are).
+        self.formation = None
+        if conditions is not None and not conditions.is_ideal:
+            self.formation = ImageFormation(conditions, intrinsics, seed=seed)
+            intrinsics = self.formation.render_intrinsics
         self._all = Markers.of_track(world.track)
         self._renderer = MarkerRenderer(self._all, intrinsics)
         self._window: np.ndarray | None = None
@@ -53,9 +61,23 @@ class SimCamera(FrameSource):
             grey = np.full((self.intrinsics.height, self.intrinsics.width), 20, dtype=np.uint8)
         else:
             self._use_window(self.world.window())
-            grey = self._renderer.render_grey(self.world.tick_pose, **self.effects)
+            grey = self._render(tick)
         self._frame = Frame(np.broadcast_to(grey[:, :, None], (*grey.shape, 3)), tick / CAMERA_FPS, tick)
         return self._frame
+
+    def _render(self, tick: int) -> np.ndarray:
+        """The tick's frame: the renderer's, or formed under the conditions with the robot's motion.
+
+        The tick pose is the middle of the exposure; the robot's (v, w) is the emulator's now (the
+        daemon reads frames at cycle times, which are ticks)."""
+        pose = self.world.tick_pose
+        if self.formation is None:
+            return self._renderer.render_grey(pose, **self.effects)
+        v_m_s, w_rad_s = self.world.emulator.velocity
+        grey = self._renderer.render_grey(
+            pose, motion=self.formation.motion(v_m_s / self.world.unit_length_m, w_rad_s), **self.effects
+        )
+        return self.formation.expose(grey, self._renderer, pose, tick)
 
     def _use_window(self, window: np.ndarray) -> None:
         """Render only the markers that exist for the robot (rows of the track's marker arrays)."""
