@@ -15,10 +15,11 @@ conditions (offline/world/conditions.py ConditionSample), in this order:
 3. lens distortion: the calibration's (k1, k2, p1, p2, k3) applied with a remap (each output pixel
    reads the pinhole image where cv2.undistortPoints puts it), when the conditions ask for it;
 4. exposure: the signal in grey levels is ``255 * light * gain * exposure_ms / REFERENCE_EXPOSURE_MS``
-   times that, saturating at 255 (a white pad in the lab's light at the reference exposure and gain 1
-   is full white, as the renderer draws it);
+   times that (a white pad in the lab's light at the reference exposure and gain 1 is full white, as
+   the renderer draws it);
 5. sensor noise: shot noise (variance SHOT_NOISE_VARIANCE * gain * signal, grey levels squared) plus
-   read noise (``read_noise * gain``), then quantised to uint8. Noise is cut from a bank of
+   read noise (``read_noise * gain``), then clipped to 0..255 and quantised to uint8 (a pixel
+   saturated far beyond white reads 255). Noise is cut from a bank of
    normal draws made once per camera (seeded), at a per-frame offset drawn from (seed, frame index):
    the same seed and frame index give the same frame, and drawing 300 k normals per frame is avoided.
 
@@ -119,9 +120,9 @@ class ImageFormation:
             self._add_glare(light, renderer, pose)
         if self._maps is not None:
             light = cv2.remap(light, *self._maps, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-        signal = cv2.min(light * np.float32(255.0 * self.scale), 255.0)
-        if self.noisy:
-            signal += self._noise(signal, frame_index)
+        signal = light * np.float32(255.0 * self.scale)
+        if self.noisy:  # a saturated pixel (far over 255) reads 255 whatever its noise
+            signal += self._noise(cv2.min(signal, 255.0), frame_index)
         np.clip(signal, 0.0, 255.0, out=signal)
         return (signal + np.float32(0.5)).astype(np.uint8)
 
