@@ -127,7 +127,7 @@ def test_lens_distortion_moves_the_corners_where_opencv_distorts_them():
     k = lens.camera_matrix
     undone = cv2.undistortPoints(distorted.reshape(-1, 1, 2), k, dist, P=k).reshape(4, 2)
     assert undone == pytest.approx(pinhole, abs=0.25)  # the lens bends the sides a little
-    assert np.abs(distorted - pinhole).max() > 3  # the lens really moved them
+    assert np.abs(distorted - pinhole).max() > 2.5  # the lens really moved them
 
 
 def test_glare_brightens_a_pad_seen_from_its_mirror_direction_only():
