@@ -18,8 +18,8 @@ ORDER = {
                "kobuki.cli"),
     "onboard": ("onboard.errors", "onboard.contract", "onboard.config", "onboard.clocks", "onboard.camera",
                 "onboard.perception", "onboard.control", "onboard.daemon", "onboard.cli"),
-    "offline": ("offline.world", "offline.tools", "offline.learning", "offline.sweep", "offline.sil",
-                "offline.cli"),
+    "offline": ("offline.world", "offline.tools", "offline.learning", "offline.sweep", "offline.mujoco",
+                "offline.sil", "offline.cli"),
 }
 MAX_MODULE_LINES = 400
 MAX_FUNCTION_LINES = 60

@@ -52,6 +52,7 @@ class KobukiEmulator:
         link: str | None = None,
         stepped: bool = False,
         accel_limits: bool | AccelerationLimits = True,
+        motion: RobotMotion | None = None,
         clock: Callable[[], float] = time.monotonic,
         hardware_version: tuple[int, int, int] = (1, 0, 4),
         firmware_version: tuple[int, int, int] = (1, 2, 0),
@@ -59,11 +60,15 @@ class KobukiEmulator:
         battery_v: float = 16.2,
     ) -> None:
         """Versions are (major, minor, patch). accel_limits: True for kobuki_core's defaults, False for
-        none (the wheels jump to the commanded speed), or explicit AccelerationLimits."""
+        none (the wheels jump to the commanded speed), or explicit AccelerationLimits. motion: the ground
+        truth to move (anything with RobotMotion's interface, e.g. a physics engine's body; accel_limits
+        then does not apply), by default RobotMotion's exact arcs."""
         self.link = link
         self.stepped = stepped
         self._clock = clock
-        self._motion = RobotMotion(AccelerationLimits() if accel_limits is True else accel_limits or None)
+        if motion is None:
+            motion = RobotMotion(AccelerationLimits() if accel_limits is True else accel_limits or None)
+        self._motion = motion
         self.hardware_version = hardware_version
         self.firmware_version = firmware_version
         self.udid = udid

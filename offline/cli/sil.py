@@ -1,11 +1,13 @@
 """`racer sil`: the onboard daemon races the simulated track (software in the loop).
 
-    racer sil POLICY --track SPEC --start L|C|R [--runs N] [--noise] [--realtime] [--out DIR]
+    racer sil POLICY --track SPEC --start L|C|R [--runs N] [--noise] [--realtime] [--world fast|mujoco]
+              [--out DIR]
 
 POLICY is an ONNX policy file or ``pursuit``. ``--track`` and ``--start`` may be repeated (``--start
 LCR`` for all three), and every combination runs ``--runs`` times. Field logs land in DIR (default
 runs/sil/), with ``sil-summary.json`` (the world's view of each run) and a path plot per track; the
-end prints the paper's real-world table for the runs, as ``racer report DIR`` would.
+end prints the paper's real-world table for the runs, as ``racer report DIR`` would. ``--world mujoco``
+races in the MuJoCo world (offline/mujoco/, the ``mujoco`` extra) instead of the fast one.
 """
 
 from __future__ import annotations
@@ -33,6 +35,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=0, help="seed of the first noisy run (default 0)")
     parser.add_argument("--realtime", action="store_true", help="pace virtual time to the wall clock")
     parser.add_argument("--camera", default="d435", help="sim camera intrinsics (default d435, 640x480)")
+    parser.add_argument("--world", choices=("fast", "mujoco"), default="fast",
+                        help="fast: the project's renderer and exact arcs (default); mujoco: MuJoCo's "
+                             "physics and offscreen camera (needs the mujoco extra)")
     parser.add_argument("--speed-scale", type=float, default=1.0, metavar="S",
                         help="deployment / training speed, as the daemon's drive.speed_scale (default 1)")
     parser.add_argument("--max-cycles", type=int, default=None, metavar="N",
@@ -67,6 +72,10 @@ def run(args: argparse.Namespace) -> int:
     # Every mistake fails before anything runs: the policy file, each track spec.
     load_policy(args.policy)
     check_track_specs(args.track)
+    if args.world == "mujoco":
+        from offline.mujoco.scene import import_mujoco
+
+        import_mujoco()
     out = Path(args.out)
     results = [result for spec in args.track for result in _race_track(args, spec, starts, out)]
     summary = out / "sil-summary.json"
@@ -102,11 +111,12 @@ def _race_track(args: argparse.Namespace, spec: str, starts: list[str], out: Pat
                 args.policy, spec, start, log_dir=out, noise=args.noise,
                 seed=args.seed + index if args.noise else None, realtime=args.realtime,
                 camera=args.camera, max_cycles=args.max_cycles, speed_scale=args.speed_scale,
-                progress=not args.quiet,
+                world_kind=args.world, progress=not args.quiet,
             )
             results.append(result)
             print(describe(result), flush=True)
-    title = f"{Path(args.policy).stem} on {spec} (software in the loop)"
+    world = "" if args.world == "fast" else f", {args.world} world"
+    title = f"{Path(args.policy).stem} on {spec} (software in the loop{world})"
     plot = plot_paths(results[0].track, results, out / f"path-{_file_name(spec)}.png", title=title)
     print(f"path plot: {plot}")
     return results

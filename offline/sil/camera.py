@@ -31,10 +31,13 @@ class SimCamera(FrameSource):
     Faults for the drills: ``covered`` (a hand over the lens: a dark frame without markers) and
     ``frozen`` (the source keeps handing out the last frame it had, with its old timestamp, as a hung
     camera driver does). A frame's BGR image is its grey render seen as three channels of one plane (a
-    read-only view, no copy), which the detector reads without a colour conversion.
+    read-only view, no copy), which the detector reads without a colour conversion. ``renderer`` draws
+    the frames: by default offline/world/render.py's MarkerRenderer of the track, or anything with its
+    interface (the MuJoCo world's offline/mujoco/camera.py SceneRenderer).
     """
 
-    def __init__(self, world: World, intrinsics: Intrinsics, *, conditions=None, seed: int = 0, **effects):
+    def __init__(self, world: World, intrinsics: Intrinsics, *, conditions=None, seed: int = 0,
+                 renderer=None, **effects):
         from offline.world.imaging.formation import ImageFormation
         from offline.world.render import MarkerRenderer, Markers
 
@@ -47,7 +50,7 @@ class SimCamera(FrameSource):
             self.formation = ImageFormation(conditions, intrinsics, seed=seed)
             intrinsics = self.formation.render_intrinsics
         self._all = Markers.of_track(world.track)
-        self._renderer = MarkerRenderer(self._all, intrinsics)
+        self._renderer = MarkerRenderer(self._all, intrinsics) if renderer is None else renderer
         self._window: np.ndarray | None = None
         self.covered = False
         self.frozen = False

@@ -57,6 +57,9 @@ from onboard.errors import ConfigError
 OPEN_PUMP_STEP_S = 0.02  # virtual seconds per emulator step while the driver opens the port
 OPEN_PUMP_WAIT_S = 0.001  # wall seconds between those steps
 SHIPPED_POLICY = Path("models") / "td3.onnx"  # the policy `racer demo` drives by default
+# The worlds a run can race in: the fast renderer and the emulator's exact arcs, or MuJoCo's physics
+# and offscreen camera (offline/mujoco/).
+WORLDS = ("fast", "mujoco")
 
 
 def shipped_policy() -> Path | None:
@@ -129,11 +132,15 @@ class SilSession:
         max_cycles: int | None = None,
         effects: dict | None = None,
         speed_scale: float = 1.0,
+        world_kind: str = "fast",
     ):
         from offline.world.track import build_track
 
         if camera not in CAMERA_INTRINSICS:
             raise ConfigError(f"unknown sim camera {camera!r}: use one of {', '.join(CAMERA_INTRINSICS)}")
+        if world_kind not in WORLDS:
+            raise ConfigError(f"unknown world {world_kind!r}: use one of {', '.join(WORLDS)}")
+        self.world_kind = world_kind
         self.policy_source = str(policy)
         self.spec, self.start = spec, start.upper()
         self.label = label or spec
@@ -153,7 +160,7 @@ class SilSession:
             "log": {"dir": str(self.log_dir)},
         }, source="sil")
         self.t_start = 0.0  # virtual time of the daemon's first cycle
-        self.emulator = self.driver = self.daemon = None
+        self.emulator = self.driver = self.daemon = self.renderer = None
 
     def __enter__(self) -> SilSession:
         from kobuki.driver import KobukiDriver
@@ -167,10 +174,16 @@ class SilSession:
         self.clock = VirtualClock(realtime=self.realtime)
         # A stable link to the pty, as udev's /dev/kobuki: it survives the cable being pulled.
         self._link_dir = tempfile.TemporaryDirectory(prefix="racer-sil-")
-        self.emulator = KobukiEmulator(stepped=True, link=os.path.join(self._link_dir.name, "kobuki")).start()
+        motion = None
+        if self.world_kind == "mujoco":  # the physics moves the emulator's base; the camera is MuJoCo's
+            from offline.mujoco import mujoco_world
+
+            motion, self.renderer = mujoco_world(self.track, self.intrinsics, unit)
+        link = os.path.join(self._link_dir.name, "kobuki")
+        self.emulator = KobukiEmulator(stepped=True, link=link, motion=motion).start()
         try:
             self.world = World(self.track, self.emulator, self.clock, start=self.start, unit_length_m=unit)
-            self.camera = SimCamera(self.world, self.intrinsics, **self.effects)
+            self.camera = SimCamera(self.world, self.intrinsics, renderer=self.renderer, **self.effects)
             self.driver = KobukiDriver(self.emulator.path, clock=self.clock.now)
             self._open_driver()
             self.world.driver = self.driver
@@ -245,6 +258,9 @@ class SilSession:
         if self.emulator is not None:
             self.emulator.close()
             self._link_dir.cleanup()
+        if self.renderer is not None:
+            self.renderer.close()
+            self.renderer = None
 
     def __exit__(self, *exc) -> None:
         self.close()

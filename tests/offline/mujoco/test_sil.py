@@ -1,0 +1,52 @@
+"""`racer sil --world mujoco`: the daemon races the MuJoCo world (in-process through the racer CLI)."""
+
+from __future__ import annotations
+
+import builtins
+import json
+import sys
+
+import numpy as np
+
+from offline.mujoco.scene import import_mujoco
+from onboard.cli import main
+
+
+def test_the_pursuit_baseline_finishes_a_short_track_in_the_mujoco_world(tmp_path, capsys):
+    out = tmp_path / "sil"
+    assert main(["sil", "pursuit", "--track", "0x8", "--start", "C", "--world", "mujoco", "--quiet",
+                 "--out", str(out)]) == 0
+    [run] = json.loads((out / "sil-summary.json").read_text())
+    assert (run["stop_reason"], run["crashed"], run["progress"]) == ("finish", False, 1.0)
+    assert run["cycles"] > 20  # the physics drove it there
+    assert "0x8 Finish %" in capsys.readouterr().out
+
+
+def test_the_physics_moves_the_emulators_base(tmp_path):
+    from offline.sil.session import SilSession
+
+    with SilSession("pursuit", "0x8", "C", log_dir=tmp_path, world_kind="mujoco", max_cycles=10) as session:
+        result = session.run()
+        body = session.renderer.scene.data.qpos[:2]  # the MuJoCo body's x, y (m)
+        assert np.allclose(session.emulator.pose[:2], body) and abs(body[0]) > 0
+    # Ten cycles at 0.5 units/s along the centre line (y = 0), from the start pose.
+    start_x = result.track.start_pose("C")[0]
+    assert result.path[-1, 1] - start_x > 0.5 and np.abs(result.path[:, 2]).max() < 0.1
+
+
+def test_without_mujoco_one_line_names_the_extra(monkeypatch, tmp_path, capsys):
+    real_import = builtins.__import__
+
+    def no_mujoco(name, *args, **kwargs):
+        if name == "mujoco":
+            raise ImportError("No module named 'mujoco'")
+        return real_import(name, *args, **kwargs)
+
+    monkeypatch.setattr(builtins, "__import__", no_mujoco)
+    monkeypatch.delitem(sys.modules, "mujoco", raising=False)
+    assert main(["sil", "pursuit", "--track", "0x8", "--start", "C", "--world", "mujoco",
+                 "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["racer sil: error: the MuJoCo world needs MuJoCo: pip install 'aruco-racer[mujoco]'"]
+    monkeypatch.undo()
+    import_mujoco()  # and with it, the module is back
