@@ -2,9 +2,18 @@
 
 The firmware keeps executing the last base command forever, so the driver is what makes motion safe:
 
-- the current command is re-sent at ``keepalive_hz`` (50 Hz, like kobuki_core after every packet);
+- the current command is re-sent after every feedback packet (50 Hz, as kobuki_core's driver), and at
+  ``keepalive_hz`` while no packets arrive;
 - a command not refreshed by ``set_velocity`` within ``command_timeout_s`` becomes zero by itself;
 - ``stop()`` sends zero at once and holds it; ``close()`` sends zero before closing the port.
+
+Acceleration, as kobuki_core: ``set_velocity`` sets a target (v, w); what is streamed is the target
+through kobuki_core's acceleration limiter (kobuki.kinematics limit_acceleration, its default limits
+unless ``acceleration_limits`` says otherwise, None for none), advanced at ``set_velocity`` and at
+every feedback packet by the time since it last ran, so a step in the command becomes a ramp of
+0.5 m/s^2 up and 0.6 m/s^2 down (3.5 and 4.2 rad/s^2). A stop is not ramped: ``stop()``, the command
+timeout and ``close()`` send zero at once, as the safety rules expect of them. The base's firmware
+takes each streamed command at once (the emulator does the same by default).
 
 The link is alive while valid packets keep arriving (none for ``link_timeout_s`` means dead). Serial
 faults never escape the I/O thread: the driver drops the port, commands nothing, and reopens the same
@@ -28,13 +37,23 @@ import serial
 
 from kobuki import protocol as p
 from kobuki.errors import KobukiError
-from kobuki.kinematics import Odometry, OdometryState, velocity_to_speed_radius
+from kobuki.kinematics import (
+    KOBUKI_CORE_LIMITS,
+    AccelerationLimits,
+    Odometry,
+    OdometryState,
+    limit_acceleration,
+    velocity_to_speed_radius,
+)
 
 BAUD_RATE = 115200
 REQUEST_INTERVAL_S = 0.5  # resend the version request this often while waiting for the answer
 READ_TIMEOUT_S = 0.01  # the I/O thread wakes at least this often to keep the keepalive on time
 WRITE_TIMEOUT_S = 0.1  # a full output buffer drops a command instead of blocking the caller
 SUPPORTED_FIRMWARE_MAJOR = 1
+# The longest time one run of the limiter accounts for: after a gap in the feedback (the link down) a
+# new command ramps from where the limiter was, rather than jumping by the whole gap's worth.
+MAX_LIMITER_STEP_S = 0.1
 
 
 def open_serial(port: str) -> serial.Serial:
@@ -79,6 +98,7 @@ class KobukiDriver:
         connect_timeout_s: float = 2.0,
         keepalive_hz: float = 50.0,
         reconnect_interval_s: float = 0.25,
+        acceleration_limits: AccelerationLimits | None = KOBUKI_CORE_LIMITS,
     ) -> None:
         self.port = port
         self.command_timeout_s = command_timeout_s
@@ -87,6 +107,7 @@ class KobukiDriver:
         self.connect_timeout_s = connect_timeout_s
         self.keepalive_period_s = 1.0 / keepalive_hz
         self.reconnect_interval_s = reconnect_interval_s
+        self.acceleration_limits = acceleration_limits
 
         self._serial: serial.Serial | None = None
         self._io_lock = threading.Lock()  # guards the port: writes from any thread, reopen and close
@@ -98,7 +119,10 @@ class KobukiDriver:
         self._latest: dict[str, tuple[p.Record, float]] = {}
         self._last_packet_t: float | None = None
         self._odometry = Odometry()
-        self._command = (0, 0)
+        self._target = (0.0, 0.0)  # (v m/s, w rad/s) asked for by set_velocity
+        self._limited = (0.0, 0.0)  # the target through the acceleration limiter: what is streamed
+        self._limited_t: float | None = None  # when the limiter last ran
+        self._command = (0, 0)  # self._limited as the base's (speed mm/s, radius mm)
         self._command_t = 0.0
         self._buttons_down = 0  # the button mask of the newest basic sensor record of this connection
         self._buttons_pressed = 0  # presses (up -> down) since the last pressed_buttons()
@@ -140,9 +164,7 @@ class KobukiDriver:
 
     def close(self) -> None:
         """Send zero, then close the port and stop the I/O thread."""
-        with self._state_lock:
-            self._command = (0, 0)
-        self._send_command()
+        self.stop()
         self._shutdown()
 
     def __enter__(self) -> KobukiDriver:
@@ -176,24 +198,42 @@ class KobukiDriver:
     # ---- commands ------------------------------------------------------------------------------------
 
     def set_velocity(self, v_m_s: float, w_rad_s: float) -> None:
-        """Command (v m/s, w rad/s): sent at once, then kept alive until not refreshed for
-        command_timeout_s."""
+        """Command (v m/s, w rad/s): sent at once through the acceleration limiter, then streamed
+        (ramping toward it) until not refreshed for command_timeout_s."""
         if not (math.isfinite(v_m_s) and math.isfinite(w_rad_s)):
             raise ValueError(f"velocity must be finite, got v={v_m_s} w={w_rad_s}")
         with self._state_lock:
-            self._command = velocity_to_speed_radius(v_m_s, w_rad_s)
+            self._target = (v_m_s, w_rad_s)
             self._command_t = self.clock()
+            self._run_limiter(self._command_t)
         self._send_command()
 
     def stop(self) -> None:
-        """Zero velocity at once, held until the next set_velocity."""
+        """Zero velocity at once (not ramped), held until the next set_velocity."""
         with self._state_lock:
-            self._command = (0, 0)
+            self._zero()
         self._send_command()
+
+    def _zero(self) -> None:
+        """Target, limiter and command all zero (call with the state lock held)."""
+        self._target = self._limited = (0.0, 0.0)
+        self._command = (0, 0)
+
+    def _run_limiter(self, now: float) -> None:
+        """Move the streamed command toward the target by what the time since the limiter last ran
+        allows (call with the state lock held)."""
+        if self.acceleration_limits is None:
+            self._limited = self._target
+        else:
+            since = 0.0 if self._limited_t is None else now - self._limited_t
+            dt_s = min(max(since, 0.0), MAX_LIMITER_STEP_S)
+            self._limited = limit_acceleration(self._limited, self._target, dt_s, self.acceleration_limits)
+        self._limited_t = now
+        self._command = velocity_to_speed_radius(*self._limited)
 
     @property
     def last_command(self) -> tuple[int, int]:
-        """The base command being streamed: (speed_mm_s, radius_mm)."""
+        """The base command being streamed (after the limiter): (speed_mm_s, radius_mm)."""
         return self._command
 
     def send(self, *records: p.Record) -> bool:
@@ -213,8 +253,8 @@ class KobukiDriver:
     def _send_command(self) -> None:
         with self._state_lock:
             now = self.clock()
-            if self._command != (0, 0) and now - self._command_t > self.command_timeout_s:
-                self._command = (0, 0)
+            if self._target != (0.0, 0.0) and now - self._command_t > self.command_timeout_s:
+                self._zero()
                 self.watchdog_stops += 1
             speed, radius = self._command
             self._last_sent_t = now
@@ -260,8 +300,6 @@ class KobukiDriver:
     def _on_packet(self, payload: bytes) -> None:
         now = self.clock()
         records = p.decode_feedback(payload)
-        for name, record in records.items():
-            self._latest[name] = (record, now)
         self._last_packet_t = now
         basic = records.get("basic_sensor_data")
         if basic is not None:
@@ -276,6 +314,13 @@ class KobukiDriver:
             if refused:
                 self.stop()
             self._firmware_seen.set()
+        if self._firmware_seen.is_set():  # kobuki_core: the limited command goes out after every packet
+            with self._state_lock:
+                self._run_limiter(now)
+            self._send_command()
+        # Published last: whoever waits for this packet (the software in the loop) finds its answer sent.
+        for name, record in records.items():
+            self._latest[name] = (record, now)
 
     # ---- the I/O thread ------------------------------------------------------------------------------
 

@@ -4,11 +4,16 @@ The base takes a (speed mm/s, radius mm) command rather than (v, w): radius 0 dr
 ``speed``, radius 1 turns on the spot with ``speed`` the wheel speed (positive counter-clockwise), and
 otherwise ``speed`` is the speed of the wheel on the outside of the turn (its sign follows v), with the
 turn centre ``radius`` mm to the left (radius > 0) or right (radius < 0).
+
+:func:`limit_acceleration` is kobuki_core's acceleration limiter (acceleration_limiter.hpp), which
+its driver applies on the host to every command it streams; the base's firmware takes each command at
+once. The project's driver, the Kobuki emulator (optionally) and the simulator call this one function.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import NamedTuple
 
 WHEELBASE_M = 0.23
@@ -66,6 +71,49 @@ def wheel_speeds(v_m_s: float, w_rad_s: float) -> tuple[float, float]:
 def speed_radius_to_wheel_speeds(speed_mm_s: int, radius_mm: int) -> tuple[float, float]:
     """The base command (speed mm/s, radius mm) -> (left, right) wheel speeds in m/s."""
     return wheel_speeds(*speed_radius_to_velocity(speed_mm_s, radius_mm))
+
+
+@dataclass(frozen=True)
+class AccelerationLimits:
+    """kobuki_core's default limits (acceleration_limiter.hpp; kobuki.cpp passes only the on/off flag):
+    a rising velocity (v or w growing, whatever its sign) may grow at most at the accel limit, a falling
+    one fall at most at the decel limit (1.2 times the accel)."""
+
+    linear_accel_m_s2: float = 0.5
+    linear_decel_m_s2: float = 0.6
+    angular_accel_rad_s2: float = 3.5
+    angular_decel_rad_s2: float = 4.2
+
+
+KOBUKI_CORE_LIMITS = AccelerationLimits()
+
+
+def limit_acceleration(last, target, dt_s, limits: AccelerationLimits = KOBUKI_CORE_LIMITS):
+    """The (v m/s, w rad/s) to command dt_s after ``last`` was commanded, on the way to ``target``.
+
+    As kobuki_core: each of v and w moves toward its target by at most accel * dt_s up or decel * dt_s
+    down, independently (the turn radius is not kept). ``last`` and ``target`` are (v, w) pairs of
+    floats, or of numpy arrays (one element per robot; kobuki/ itself needs no numpy)."""
+    (last_v, last_w), (target_v, target_w) = last, target
+    v = _toward(last_v, target_v, limits.linear_decel_m_s2 * dt_s, limits.linear_accel_m_s2 * dt_s)
+    w = _toward(last_w, target_w, limits.angular_decel_rad_s2 * dt_s, limits.angular_accel_rad_s2 * dt_s)
+    return v, w
+
+
+def _toward(last, target, fall, rise):
+    """kobuki_core's rule for one of v, w: the target itself when within reach, else the reachable end."""
+    if getattr(target, "ndim", 0) > 0:  # numpy arrays, one element per robot
+        change = target - last
+        limited = target.copy()
+        up, down = change > rise, change < -fall
+        limited[up] = (last + rise)[up]
+        limited[down] = (last - fall)[down]
+        return limited
+    if target - last > rise:
+        return last + rise
+    if target - last < -fall:
+        return last - fall
+    return target
 
 
 def tick_difference(current: int, last: int) -> int:

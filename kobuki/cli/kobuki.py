@@ -25,8 +25,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     emulate.add_argument(
         "--link", metavar="PATH", help="make PATH a symlink to the pty (kept across reconnects)"
     )
-    emulate.add_argument(
-        "--no-accel-limits", action="store_true", help="wheels jump to the commanded speed at once"
+    limits = emulate.add_mutually_exclusive_group()
+    limits.add_argument(
+        "--no-accel-limits", action="store_true",
+        help="the default: the wheels take each command at once, as the base's firmware (the host's "
+        "driver limits acceleration, as kobuki_core's)",
+    )
+    limits.add_argument(
+        "--accel-limits", action="store_true",
+        help="limit the wheels' acceleration as kobuki_core would, for a host that does not",
     )
     emulate.set_defaults(handler=_emulate)
 
@@ -68,7 +75,7 @@ def _emulate(args: argparse.Namespace) -> int:
     stopped = threading.Event()
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, lambda *_: stopped.set())
-    with KobukiEmulator(link=args.link, accel_limits=not args.no_accel_limits) as emulator:
+    with KobukiEmulator(link=args.link, accel_limits=args.accel_limits) as emulator:
         print(emulator.path, flush=True)
         stopped.wait()
     return 0

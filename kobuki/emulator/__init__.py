@@ -2,10 +2,10 @@
 
 - :mod:`~kobuki.emulator.virtual_base`: :class:`KobukiEmulator`, the base's side of the serial line on a
   pseudo-terminal (commands obeyed, feedback streamed at 50 Hz, faults);
-- :mod:`~kobuki.emulator.motion`: how it moves (:class:`AccelerationLimits`, :class:`RobotMotion`).
+- :mod:`~kobuki.emulator.motion`: how it moves (:class:`RobotMotion`).
 """
 
-from kobuki.emulator.motion import AccelerationLimits, RobotMotion
+from kobuki.emulator.motion import RobotMotion
 from kobuki.emulator.virtual_base import FEEDBACK_PERIOD_S, KobukiEmulator
 
-__all__ = ["FEEDBACK_PERIOD_S", "KobukiEmulator", "AccelerationLimits", "RobotMotion"]
+__all__ = ["FEEDBACK_PERIOD_S", "KobukiEmulator", "RobotMotion"]

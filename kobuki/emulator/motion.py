@@ -1,42 +1,22 @@
-"""How the emulated base moves: the commanded velocity through acceleration limits, integrated as arcs.
+"""How the emulated base moves: the commanded velocity, optionally through acceleration limits,
+integrated as arcs.
 
-:class:`AccelerationLimits` is the limiter between the command and the wheels (kobuki_core's defaults);
-:class:`RobotMotion` holds the emulated base's ground truth (pose, gyro heading, distance rolled by each
-wheel, actual velocity) and advances it by exact differential-drive arcs. The emulator
-(:mod:`kobuki.emulator.virtual_base`) turns this state into encoder ticks, PWM, currents and gyro readings.
+The base's firmware takes each command at once; kobuki_core limits acceleration on the host, in its
+driver, and so does the project's (kobuki/driver.py). The emulator limits only when asked to
+(``accel_limits``), for a host that does not, with the same function (kobuki.kinematics
+limit_acceleration).
+
+:class:`RobotMotion` holds the emulated base's ground truth (pose, gyro heading, distance rolled by
+each wheel, actual velocity) and advances it by exact differential-drive arcs. The emulator
+(:mod:`kobuki.emulator.virtual_base`) turns this state into encoder ticks, PWM, currents and gyro
+readings.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
-from kobuki.kinematics import wheel_speeds
-
-
-@dataclass(frozen=True)
-class AccelerationLimits:
-    """kobuki_core's default limiter: raising a velocity uses the accel limit, lowering it the decel."""
-
-    linear_accel_m_s2: float = 0.5
-    linear_decel_m_s2: float = 0.6
-    angular_accel_rad_s2: float = 3.5
-    angular_decel_rad_s2: float = 4.2
-
-    def limit(
-        self, velocity: tuple[float, float], target: tuple[float, float], dt_s: float
-    ) -> tuple[float, float]:
-        """The (v m/s, w rad/s) reached from ``velocity`` toward ``target`` in dt_s."""
-        v = _approach(velocity[0], target[0], self.linear_accel_m_s2 * dt_s, self.linear_decel_m_s2 * dt_s)
-        w = _approach(
-            velocity[1], target[1], self.angular_accel_rad_s2 * dt_s, self.angular_decel_rad_s2 * dt_s
-        )
-        return v, w
-
-
-def _approach(current: float, target: float, rise: float, fall: float) -> float:
-    """Move current toward target by at most +rise or -fall."""
-    return min(target, current + rise) if target > current else max(target, current - fall)
+from kobuki.kinematics import AccelerationLimits, limit_acceleration, wheel_speeds
 
 
 class RobotMotion:
@@ -61,7 +41,7 @@ class RobotMotion:
         if self.accel_limits is None:
             v, w = target
         else:
-            v, w = self.accel_limits.limit((self.v_m_s, self.w_rad_s), target, dt_s)
+            v, w = limit_acceleration((self.v_m_s, self.w_rad_s), target, dt_s, self.accel_limits)
         theta = self.theta_rad
         if abs(w) > 1e-9:
             self.x_m += v / w * (math.sin(theta + w * dt_s) - math.sin(theta))

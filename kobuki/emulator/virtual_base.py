@@ -2,12 +2,12 @@
 
 The emulator owns the master side of a pty; the driver (or any serial program) opens the slave path
 exactly as it would open /dev/kobuki. Commands are parsed with the same protocol code the driver
-uses; the commanded (speed, radius) moves the base through :mod:`kobuki.emulator.motion`
-(acceleration limits, exact arcs). Feedback is streamed every 20 ms of emulated time in packets shaped
-like the real base's: basic sensor data, docking IR, inertial, cliff ADC, current, raw gyro (2 or 3
-samples) and general-purpose input in one packet (LEN 0x4D with 2 gyro samples). Request-extra is
-answered with hardware version, firmware version and unique device id; get-controller-gain with the
-controller info.
+uses; the commanded (speed, radius) moves the base through :mod:`kobuki.emulator.motion` (exact
+arcs; acceleration limits only when asked). Feedback is streamed every 20 ms of emulated time in
+packets shaped like the real base's: basic sensor data, docking IR, inertial, cliff ADC, current,
+raw gyro (2 or 3 samples) and general-purpose input in one packet (LEN 0x4D with 2 gyro samples).
+Request-extra is answered with hardware version, firmware version and unique device id;
+get-controller-gain with the controller info.
 
 Time: with ``stepped=False`` a thread follows ``clock`` in real time. With ``stepped=True`` nothing
 moves until the caller calls ``step(dt_s)``, which reads every pending command byte (non-blocking),
@@ -30,9 +30,9 @@ import tty
 from collections.abc import Callable
 
 from kobuki import protocol as p
-from kobuki.emulator.motion import AccelerationLimits, RobotMotion
+from kobuki.emulator.motion import RobotMotion
 from kobuki.errors import KobukiError
-from kobuki.kinematics import TICKS_PER_M, speed_radius_to_velocity
+from kobuki.kinematics import KOBUKI_CORE_LIMITS, TICKS_PER_M, AccelerationLimits, speed_radius_to_velocity
 
 FEEDBACK_PERIOD_S = 0.02  # the base streams at 50 Hz
 GYRO_RATE_HZ = 108.0  # raw gyro samples per second: 2 or 3 per packet
@@ -51,7 +51,7 @@ class KobukiEmulator:
         *,
         link: str | None = None,
         stepped: bool = False,
-        accel_limits: bool | AccelerationLimits = True,
+        accel_limits: bool | AccelerationLimits = False,
         motion: RobotMotion | None = None,
         clock: Callable[[], float] = time.monotonic,
         hardware_version: tuple[int, int, int] = (1, 0, 4),
@@ -59,15 +59,16 @@ class KobukiEmulator:
         udid: tuple[int, int, int] = (0x4B4F4255, 0x4B49454D, 0x00000001),
         battery_v: float = 16.2,
     ) -> None:
-        """Versions are (major, minor, patch). accel_limits: True for kobuki_core's defaults, False for
-        none (the wheels jump to the commanded speed), or explicit AccelerationLimits. motion: the ground
-        truth to move (anything with RobotMotion's interface, e.g. a physics engine's body; accel_limits
-        then does not apply), by default RobotMotion's exact arcs."""
+        """Versions are (major, minor, patch). accel_limits: False (the firmware's way: the wheels take
+        each command at once; the driver limits), True for kobuki_core's defaults, or explicit
+        AccelerationLimits, for a host that does not limit. motion: the ground truth to move (anything
+        with RobotMotion's interface, e.g. a physics engine's body; accel_limits then does not apply),
+        by default RobotMotion's exact arcs."""
         self.link = link
         self.stepped = stepped
         self._clock = clock
         if motion is None:
-            motion = RobotMotion(AccelerationLimits() if accel_limits is True else accel_limits or None)
+            motion = RobotMotion(KOBUKI_CORE_LIMITS if accel_limits is True else accel_limits or None)
         self._motion = motion
         self.hardware_version = hardware_version
         self.firmware_version = firmware_version
@@ -205,7 +206,7 @@ class KobukiEmulator:
 
     @property
     def velocity(self) -> tuple[float, float]:
-        """The robot's actual (v_m_s, w_rad_s), after the acceleration limits."""
+        """The robot's actual (v_m_s, w_rad_s) (after the acceleration limits, when on)."""
         return self._motion.v_m_s, self._motion.w_rad_s
 
     def press_button(self, n: int, duration_s: float = 0.1) -> None:

@@ -124,13 +124,18 @@ class World:
                 stop = self._events[0][0]
             if tick > self.camera_tick and self.clock.now() < tick_t < stop - SAME_INSTANT_S:
                 stop = tick_t
-            if self.clock.realtime:  # paced: feedback streams packet by packet, as from the base
-                stop = min(stop, self.clock.now() + EMULATOR_FEEDBACK_PERIOD_S)
+            # Packet by packet, as from the base: the driver answers each packet with its acceleration
+            # limiter's next command (kobuki_core's way), which the base then holds for 20 ms.
+            stop = min(stop, self._next_packet_t())
             # The clock first: feedback emitted in this step is received at its end, so the newest
             # packet's receive time (the driver's link check) is the same in every run.
             dt = max(0.0, stop - self.clock.now())
             self.clock.advance(stop)
             self.emulator.step(dt)
+            # The driver answers every packet with its acceleration limiter's next command (as
+            # kobuki_core): the emulator takes that answer before the next step integrates.
+            self._await_feedback()
+            self._deliver_commands()
             if tick > self.camera_tick and stop >= tick_t - SAME_INSTANT_S:
                 self.camera_tick, self.tick_pose = tick, self.pose_units()
             while self._events and self._events[0][0] <= stop + SAME_INSTANT_S:
@@ -138,6 +143,11 @@ class World:
                 self._deliver_commands()
         self._observe()
         self._await_feedback()
+
+    def _next_packet_t(self) -> float:
+        """The virtual time of the emulator's next feedback packet."""
+        packets = math.floor((self.emulator.time_s + SAME_INSTANT_S) / EMULATOR_FEEDBACK_PERIOD_S)
+        return self.clock.now() + (packets + 1) * EMULATOR_FEEDBACK_PERIOD_S - self.emulator.time_s
 
     def _observe(self) -> None:
         """At the end of an advance: the path, the arc length, the crash rule, the progress callback."""

@@ -29,7 +29,8 @@ def emulator(tmp_path):
 
 @pytest.fixture
 def driver(emulator):
-    with KobukiDriver(emulator.path) as drv:
+    """Without the acceleration limiter: each command goes out as given (the limiter's own tests below)."""
+    with KobukiDriver(emulator.path, acceleration_limits=None) as drv:
         yield drv
 
 
@@ -67,7 +68,7 @@ def test_commands_reach_the_emulator_and_odometry_follows(driver, emulator):
 
 
 def test_keepalive_resends_and_the_timeout_stops_the_wheels(emulator):
-    with KobukiDriver(emulator.path, command_timeout_s=0.3) as driver:
+    with KobukiDriver(emulator.path, command_timeout_s=0.3, acceleration_limits=None) as driver:
         driver.set_velocity(0.1, 0.0)
         wait_for(lambda: emulator.commanded == (100, 0), what="command at the emulator")
         received = emulator.commands_received
@@ -198,7 +199,7 @@ def test_on_a_virtual_clock_with_a_stepped_emulator():
     """The software-in-the-loop arrangement: all timeouts follow the injected clock."""
     clock = VirtualClock()
     with KobukiEmulator(stepped=True, accel_limits=False) as emulator:
-        driver = KobukiDriver(emulator.path, clock=clock)
+        driver = KobukiDriver(emulator.path, clock=clock, acceleration_limits=None)
         failures = []
         opener = threading.Thread(target=lambda: _open_or_record(driver, failures))
         opener.start()
@@ -244,3 +245,64 @@ def _open_or_record(driver: KobukiDriver, failures: list) -> None:
         driver.open()
     except KobukiError as exc:
         failures.append(exc)
+
+
+def open_on_a_virtual_clock(emulator, clock, **options) -> KobukiDriver:
+    driver = KobukiDriver(emulator.path, clock=clock, **options)
+    failures = []
+    opener = threading.Thread(target=lambda: _open_or_record(driver, failures))
+    opener.start()
+    while opener.is_alive():
+        emulator.step(0.0)
+        time.sleep(0.002)
+    assert failures == []
+    return driver
+
+
+def stream(driver, emulator, clock, seconds: float) -> list[tuple[int, int]]:
+    """Step the base packet by packet; the command it holds after each (the driver answers every one)."""
+    held = []
+    for _ in range(round(seconds / 0.02)):
+        clock.t += 0.02
+        emulator.step(0.02)
+        stamp = round(emulator.time_s * 1000) & 0xFFFF
+        wait_for(lambda s=stamp: newest_stamp(driver) == s, what="driver has the newest packet")
+        emulator.step(0.0)
+        held.append(emulator.commanded)
+    return held
+
+
+def test_the_driver_streams_a_step_as_kobuki_cores_ramp():
+    """A step to 0.425 m/s arrives as kobuki_core sends it: +10 mm/s per 20 ms packet (0.5 m/s^2)
+    until reached after 0.85 s; a step down to 0.2 m/s falls 12 mm/s per packet (0.6 m/s^2); a stop
+    is at once."""
+    clock = VirtualClock()
+    with KobukiEmulator(stepped=True) as emulator:
+        driver = open_on_a_virtual_clock(emulator, clock)
+        try:
+            driver.set_velocity(0.425, 0.0)
+            held = []
+            for _ in range(5):  # refreshed every 0.2 s, as the daemon does
+                held += stream(driver, emulator, clock, 0.2)
+                driver.set_velocity(0.425, 0.0)
+            speeds = [speed for speed, radius in held]
+            assert speeds[:3] == [10, 20, 30]
+            assert speeds.index(425) in (41, 42)  # the 42nd or 43rd packet: 0.85 s
+            assert max(speeds) == 425 and emulator.velocity[0] == pytest.approx(0.425)
+            driver.set_velocity(0.2, 0.0)
+            down = [speed for speed, _ in stream(driver, emulator, clock, 0.1)]
+            assert down == pytest.approx([413, 401, 389, 377, 365], abs=1)  # mm/s truncated, as kobuki_core
+            driver.stop()
+            emulator.step(0.0)
+            assert driver.last_command == emulator.commanded == (0, 0)
+            driver.set_velocity(0.0, 1.0)  # from the stop, the turn ramps from zero at 3.5 rad/s^2
+            turn = [driver_w(c) for c in stream(driver, emulator, clock, 0.1)]
+            assert turn == pytest.approx([0.07, 0.14, 0.21, 0.28, 0.35], abs=0.01)
+        finally:
+            driver.close()
+
+
+def driver_w(command: tuple[int, int]) -> float:
+    from kobuki.kinematics import speed_radius_to_velocity
+
+    return speed_radius_to_velocity(*command)[1]

@@ -1,9 +1,11 @@
-"""Kinematics as kobuki_core, its inverse for the emulator, and odometry across encoder wraparound."""
+"""Kinematics as kobuki_core, its inverse for the emulator, kobuki_core's acceleration limiter, and
+odometry across encoder wraparound."""
 
 from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -108,3 +110,48 @@ def test_rebase_keeps_the_pose():
     assert odometry.x_m == x
     odometry.update(41000, 41000, 60)
     assert odometry.x_m == pytest.approx(2 * x)
+
+
+def ramp(target, seconds: float, dt_s: float = 0.02, start=(0.0, 0.0)):
+    """kobuki_core's driver: the limiter run every dt_s (one feedback packet) toward a fixed target."""
+    command, t, history = start, 0.0, []
+    while t < seconds - 1e-9:
+        command = k.limit_acceleration(command, target, dt_s)
+        t += dt_s
+        history.append((t, *command))
+    return history
+
+
+def test_the_limiter_from_rest_to_the_paper_speed_takes_0_85_s():
+    # kobuki_core's defaults: 0.5 m/s^2 up, so 0.425 m/s (the paper's full speed) is reached in 0.85 s.
+    history = ramp((0.425, 0.0), 1.2)
+    reached = next(t for t, v, _ in history if v == 0.425)
+    assert reached == pytest.approx(0.85, abs=0.02 + 1e-9)
+    assert history[0][1] == pytest.approx(0.01)  # 0.5 m/s^2 over one 20 ms packet
+    assert all(v <= 0.425 for _, v, _ in history)  # the target itself, never passed
+
+
+def test_the_limiter_brakes_at_0_6_and_turns_at_3_5_and_4_2():
+    braking = ramp((0.0, 0.0), 1.0, start=(0.425, 0.0))
+    assert braking[9][1] == pytest.approx(0.425 - 0.6 * 0.2)  # after 10 packets
+    assert next(t for t, v, _ in braking if v == 0.0) == pytest.approx(0.425 / 0.6, abs=0.02 + 1e-9)
+    turning = ramp((0.0, 2.0), 0.2)
+    assert turning[-1][2] == pytest.approx(3.5 * 0.2)
+    unturning = ramp((0.0, 0.0), 0.2, start=(0.0, 2.0))
+    assert unturning[-1][2] == pytest.approx(2.0 - 4.2 * 0.2)
+
+
+def test_the_limiter_is_signed_as_kobuki_core():
+    # A growing value uses the accel limit whatever its sign: reversing from rest ramps at -0.6 (the
+    # value falls), leaving reverse toward zero at +0.5 (it rises).
+    assert k.limit_acceleration((0.0, 0.0), (-0.4, -2.0), 0.1) == pytest.approx((-0.06, -0.42))
+    assert k.limit_acceleration((-0.4, -2.0), (0.0, 0.0), 0.1) == pytest.approx((-0.35, -1.65))
+    assert k.limit_acceleration((0.1, 0.0), (0.12, 0.1), 1.0) == (0.12, 0.1)  # reached exactly
+
+
+def test_the_limiter_on_arrays_matches_it_on_floats():
+    rng = np.random.default_rng(0)
+    last_v, last_w, target_v, target_w = rng.uniform(-1, 1, (4, 64))
+    v, w = k.limit_acceleration((last_v, last_w), (target_v, target_w), 0.2)
+    for i in range(64):
+        assert (v[i], w[i]) == k.limit_acceleration((last_v[i], last_w[i]), (target_v[i], target_w[i]), 0.2)

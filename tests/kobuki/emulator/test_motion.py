@@ -1,4 +1,4 @@
-"""The emulated base's motion: the acceleration limiter and exact arcs, without a pty."""
+"""The emulated base's motion: exact arcs, with and without the acceleration limiter, without a pty."""
 
 from __future__ import annotations
 
@@ -6,15 +6,8 @@ import math
 
 import pytest
 
-from kobuki.emulator.motion import AccelerationLimits, RobotMotion
-from kobuki.kinematics import WHEELBASE_M
-
-
-def test_limits_raise_with_the_accel_and_lower_with_the_decel():
-    limits = AccelerationLimits()
-    assert limits.limit((0.0, 0.0), (0.4, 2.0), 0.1) == pytest.approx((0.05, 0.35))
-    assert limits.limit((0.4, 2.0), (0.0, 0.0), 0.5) == pytest.approx((0.1, 0.0))
-    assert limits.limit((0.1, 0.0), (0.12, 0.1), 1.0) == pytest.approx((0.12, 0.1))  # reached, not passed
+from kobuki.emulator.motion import RobotMotion
+from kobuki.kinematics import WHEELBASE_M, AccelerationLimits
 
 
 def test_without_limits_an_advance_follows_an_exact_arc():

@@ -116,8 +116,18 @@ def test_odometry_from_the_feedback_follows_commanded_motion(emulator, port):
     assert math.remainder(odometry.theta_rad - theta, math.tau) == pytest.approx(0.0, abs=0.03)
 
 
-def test_acceleration_limits_ramp_the_wheels(tmp_path):
+def test_without_limits_the_wheels_take_a_command_at_once():
+    """The firmware's way (the default): the host's driver limits, the base does not."""
     with KobukiEmulator(stepped=True) as emulator:
+        host = Port(emulator.path)
+        host.send(p.BaseControl(400, 0))
+        emulator.step(0.02)
+        assert emulator.velocity[0] == pytest.approx(0.4)
+        host.close()
+
+
+def test_acceleration_limits_when_asked_ramp_the_wheels(tmp_path):
+    with KobukiEmulator(stepped=True, accel_limits=True) as emulator:
         host = Port(emulator.path)
         host.send(p.BaseControl(400, 0))
         emulator.step(0.1)

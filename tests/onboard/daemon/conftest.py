@@ -70,7 +70,7 @@ def emulator():
 def driver(emulator):
     from kobuki.driver import KobukiDriver
 
-    drv = KobukiDriver(emulator.path)
+    drv = KobukiDriver(emulator.path, acceleration_limits=None)  # each command as the daemon gave it
     drv.open()
     yield drv
     drv.close()
