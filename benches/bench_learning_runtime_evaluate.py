@@ -11,7 +11,7 @@ from pathlib import Path
 
 from bench_learning_runtime_policy import networks  # benches/ is on sys.path when run as a script
 
-from offline.learning.evaluate import Condition, Episode, run_batch, segment_specs
+from offline.learning.evaluate import Episode, EvaluationSetting, run_batch, segment_specs
 from offline.learning.export import export_module
 from onboard import contract as C
 from onboard.control.policy import load_policy
@@ -26,7 +26,8 @@ def main():
             policies[algo] = load_policy(path)
         for name, policy in policies.items():
             start = time.perf_counter()
-            rows = run_batch(policy, episodes, noise=False, condition=Condition(), seed=0, max_steps=2000)
+            rows = run_batch(policy, episodes, noise=False, condition=EvaluationSetting(), seed=0,
+                             max_steps=2000)
             seconds = time.perf_counter() - start
             steps = sum(r["steps"] for r in rows)
             print(f"{name:8s} segments suite: {len(rows)} episodes, {steps} robot-steps in {seconds:6.2f} s "

@@ -13,12 +13,13 @@ import sys
 import tempfile
 from pathlib import Path
 
-from offline.learning.evaluate import Condition, evaluate
+from offline.learning.evaluate import EvaluationSetting, evaluate
 from offline.learning.export import export_checkpoint
 from offline.learning.train import train
 
 RUNS = {"CAPS on (fast preset)": {}, "CAPS off": {"caps_temporal": 0.0, "caps_spatial": 0.0}}
-CONDITIONS = {"paper camera": Condition(), "d435, noise 0.05, dropout 0.2": Condition("d435", 0.05, 0.2)}
+CONDITIONS = {"paper camera": EvaluationSetting(),
+              "d435, noise 0.05, dropout 0.2": EvaluationSetting("d435", 0.05, 0.2)}
 
 
 def main(episodes: int) -> None:

@@ -6,7 +6,7 @@ import argparse
 import json
 from pathlib import Path
 
-from offline.learning.evaluate import NOISE_SETTINGS, Condition, evaluate, markdown, suite_names
+from offline.learning.evaluate import NOISE_SETTINGS, EvaluationSetting, evaluate, markdown, suite_names
 from offline.tools.arguments import accept_track_specs
 from onboard.errors import ConfigError
 
@@ -48,7 +48,7 @@ def run(args: argparse.Namespace) -> int:
         for spec in args.track:
             parse_spec(spec)  # a bad spec fails before anything runs
         suites.append("track")
-    condition = Condition(args.camera, args.detection_noise, args.dropout, args.width)
+    condition = EvaluationSetting(args.camera, args.detection_noise, args.dropout, args.width)
     result = evaluate(args.policy, suites=suites, tracks=args.track, noise=args.noise, condition=condition,
                       runs=args.runs, seed=args.seed, max_steps=args.max_steps)
     text = markdown(result)

@@ -47,7 +47,7 @@ DEFAULT_RUNS = {"segments": 1, "oval": 30, "stress": 3, "track": 10}
 
 
 @dataclass(frozen=True)
-class Condition:
+class EvaluationSetting:
     """Simulator settings shared by one batch: camera, detection noise and dropout, track width."""
 
     camera: str = "paper"
@@ -116,7 +116,7 @@ def turn_direction(spec: str) -> str:
     return "left" if total < 0 else "right" if total > 0 else "straight"
 
 
-def run_batch(policy, episodes: list[Episode], *, noise: bool, condition: Condition, seed: int,
+def run_batch(policy, episodes: list[Episode], *, noise: bool, condition: EvaluationSetting, seed: int,
               max_steps: int, desc: str = "") -> list[dict]:
     """Run all episodes at once; one dict per episode with its outcome and per-step sums."""
     from tqdm import tqdm
@@ -168,7 +168,7 @@ def run_batch(policy, episodes: list[Episode], *, noise: bool, condition: Condit
     ]
 
 
-def camera_for(condition: Condition):
+def camera_for(condition: EvaluationSetting):
     """The condition's camera preset with its detection noise and dropout replaced where given."""
     from offline.world.camera import camera_model
 
@@ -219,12 +219,13 @@ class Batches:
     def __post_init__(self):
         self._seeds = iter(range(self.seed * 1000, self.seed * 1000 + 1000))
 
-    def run(self, episodes: list[Episode], noise: bool, condition: Condition, desc: str) -> list[dict]:
+    def run(self, episodes: list[Episode], noise: bool, condition: EvaluationSetting,
+            desc: str) -> list[dict]:
         return run_batch(self.policy, episodes, noise=noise, condition=condition, seed=next(self._seeds),
                          max_steps=self.max_steps, desc=desc)
 
 
-def segments_groups(batches: Batches, label: str, noise: bool, condition: Condition,
+def segments_groups(batches: Batches, label: str, noise: bool, condition: EvaluationSetting,
                     runs: int) -> dict[str, dict]:
     """The 169 segment tracks from the centre, all and split by turn direction."""
     episodes = [Episode(s, "C", {"direction": turn_direction(s)}) for s in segment_specs()
@@ -236,7 +237,7 @@ def segments_groups(batches: Batches, label: str, noise: bool, condition: Condit
     return groups
 
 
-def oval_groups(batches: Batches, label: str, noise: bool, condition: Condition,
+def oval_groups(batches: Batches, label: str, noise: bool, condition: EvaluationSetting,
                 runs: int) -> dict[str, dict]:
     """Both ovals from every start, each with its finishes per start, and their total."""
     episodes = [Episode(spec, start, {"direction": name}) for name, spec in OVAL_SPECS.items()
@@ -250,7 +251,7 @@ def oval_groups(batches: Batches, label: str, noise: bool, condition: Condition,
     return groups
 
 
-def stress_groups(batches: Batches, label: str, noise: bool, condition: Condition,
+def stress_groups(batches: Batches, label: str, noise: bool, condition: EvaluationSetting,
                   runs: int) -> dict[str, dict]:
     """One batch per STRESS row, its condition overrides applied to `condition`."""
     groups = {}
@@ -263,7 +264,7 @@ def stress_groups(batches: Batches, label: str, noise: bool, condition: Conditio
     return groups
 
 
-def track_groups(batches: Batches, label: str, noise: bool, condition: Condition, runs: int, *,
+def track_groups(batches: Batches, label: str, noise: bool, condition: EvaluationSetting, runs: int, *,
                  tracks: list[str]) -> dict[str, dict]:
     """Each --track spec from every start, with its finishes per start."""
     episodes = [Episode(s, start, {"track": s}) for s in tracks for start in STARTS for _ in range(runs)]
@@ -276,7 +277,7 @@ SUITE_GROUPS = {"segments": segments_groups, "oval": oval_groups, "stress": stre
 
 
 def evaluate(policy_name: str, *, suites: list[str], tracks: list[str], noise: str = "both",
-             condition: Condition = Condition(), runs: int | None = None, seed: int = 0,
+             condition: EvaluationSetting = EvaluationSetting(), runs: int | None = None, seed: int = 0,
              max_steps: int = 2000) -> dict:
     """All requested suites -> a JSON-ready dict {policy, settings, suites: {name: {groups, ...}}}."""
     policy = load_policy(policy_name)
@@ -301,7 +302,7 @@ def evaluate(policy_name: str, *, suites: list[str], tracks: list[str], noise: s
 def markdown(result: dict) -> str:
     """The result as markdown tables, one per suite."""
     lines = [f"Policy `{result['policy']}` ({result['algorithm']}), seed {result['settings']['seed']}, "
-             f"{Condition(**result['settings']['condition']).label()}", ""]
+             f"{EvaluationSetting(**result['settings']['condition']).label()}", ""]
     for suite, data in result["suites"].items():
         lines += [f"### {suite} ({data['runs']} run(s) per track and start)", ""]
         per_start = any("finishes_per_start" in g for g in data["groups"].values())

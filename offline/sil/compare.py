@@ -23,8 +23,9 @@ def compare_with_simulator(policy: str, results: list[SilResult], *, noise: bool
     from onboard.control.policy import load_policy
 
     episodes = [evaluate.Episode(r.spec, r.start, {"track": r.spec}) for r in results]
-    sim = evaluate.run_batch(load_policy(policy), episodes, noise=noise, condition=evaluate.Condition(camera),
-                             seed=seed, max_steps=max_cycles or 2000)
+    sim = evaluate.run_batch(load_policy(policy), episodes, noise=noise,
+                             condition=evaluate.EvaluationSetting(camera), seed=seed,
+                             max_steps=max_cycles or 2000)
     rows = []
     for track in [*dict.fromkeys(r.spec for r in results), ALL]:
         theirs = evaluate.summarise([r for r in sim if track == ALL or r["track"] == track])

@@ -256,7 +256,7 @@ def check_evaluate(section: dict) -> dict:
 
 
 def condition_of(ev: dict):
-    """The evaluation Condition of an [evaluate] dict."""
-    from offline.learning.evaluate import Condition
+    """The EvaluationSetting of an [evaluate] dict."""
+    from offline.learning.evaluate import EvaluationSetting
 
-    return Condition(ev["camera"], ev["detection_noise"], ev["dropout"], float(ev["width"]))
+    return EvaluationSetting(ev["camera"], ev["detection_noise"], ev["dropout"], float(ev["width"]))
