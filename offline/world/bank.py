@@ -49,6 +49,7 @@ class TrackBank:
     def _lay_windows(self, camera_range: float) -> None:
         """candidates (T * Kc, K + F): the markers that exist at each piece, as rows of the track's
         marker arrays (K = window, the widest window; F = fold_rows, the most fold-back markers);
+        fold_count (T * Kc,): the fold-back markers of each piece (the rest of its F rows pad);
         window_key (T * Kc,): the same number for neighbouring pieces of a track with the same row."""
         windows = [world_window(tr, camera_range) for tr in self.tracks]
         self.window = max(1, *(int((w.hi - w.lo).max()) for w in windows))  # K
@@ -62,6 +63,7 @@ class TrackBank:
             rows[i, :k, self.window : self.window + w.fold.shape[1]] = np.where(w.fold >= 0, w.fold, pad)
             rows[i, k:] = rows[i, k - 1]
         self.candidates = rows.reshape(len(self.tracks) * self.kc, -1)
+        self.fold_count = np.sum(self.candidates[:, self.window :] != pad, axis=1)  # (T * Kc,)
         changes = np.any(self.candidates[1:] != self.candidates[:-1], axis=1)
         self.window_key = np.cumsum(np.append(0, changes))
 

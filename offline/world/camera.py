@@ -78,13 +78,14 @@ def camera_model(camera: str | CameraModel) -> CameraModel:
 
 
 def see(cam: CameraModel, markers, pose: np.ndarray, occluder_offsets, rng: np.random.Generator,
-        fold_rows: int = 0):
+        window_rows: int | None = None, fold_rows: int = 0):
     """What each robot's camera sees of its candidate markers.
 
     markers: x, y, normal x, normal y (world) and bottom edge above the camera, each (K, R) - candidate
-    marker, robot - in track order; pose (R, 3) x, y, yaw. occluder_offsets: the distances in track
-    order at which markers are tested for hiding each other. The last fold_rows rows are markers of
-    another part of the track (offline/world/rules.py), tested against every other row. Returns
+    marker, robot - in track order; pose (R, 3) x, y, yaw. The first window_rows rows (all by default)
+    are the world window's, tested for hiding each other at the distances occluder_offsets in track
+    order; the next fold_rows rows are markers of other parts of the track (offline/world/rules.py),
+    each tested against every row above it; any rows after them are far padding markers. Returns
     (x, z, visible, distance2), (K, R) each: camera axes (x to the right, z along the optical axis)
     and squared true distances, units.
     Works on (K, R) arrays so that comparing each marker with its neighbours along the track slices
@@ -110,7 +111,8 @@ def see(cam: CameraModel, markers, pose: np.ndarray, occluder_offsets, rng: np.r
     n_dot_d = nx * dx + ny * dy
     cos_max = math.cos(math.radians(cam.max_facing_deg))
     visible &= (n_dot_d < 0) & (n_dot_d * n_dot_d >= cos_max * cos_max * distance2)
-    visible &= ~_hidden(lo, hi, z, occluder_offsets, fold_rows)
+    window_rows = len(z) if window_rows is None else window_rows
+    visible &= ~_hidden(lo, hi, z, occluder_offsets, window_rows, fold_rows)
     if cam.dropout > 0:
         visible &= rng.random(visible.shape) >= cam.dropout
     if cam.noise_per_unit > 0:
@@ -138,18 +140,18 @@ def _image_rectangles(cam: CameraModel, x, z, hx, hz, bottom):
     return front, lo, hi
 
 
-def _hidden(lo, hi, z, occluder_offsets, fold_rows: int) -> np.ndarray:
+def _hidden(lo, hi, z, occluder_offsets, k: int, fold_rows: int) -> np.ndarray:
     """Markers whose image rectangle overlaps that of a nearer marker (NaN never overlaps): among the
-    window's neighbours in track order, and each of the last fold_rows rows against all rows above it."""
+    window's k rows, neighbours in track order, and each of the next fold_rows rows against all rows
+    above it. Padding rows after them stand too far away to hide anything or to be seen."""
     hidden = np.zeros(z.shape, dtype=bool)
-    k = len(z) - fold_rows  # the window's rows
     for o in occluder_offsets:
         a, b = (slice(None), slice(None, k - o)), (slice(None), slice(o, k))  # markers j - o and j
         overlap = _overlap(lo, hi, a, b)
         a_nearer = z[: k - o] < z[o:k]
         hidden[o:k] |= overlap & a_nearer
         hidden[: k - o] |= overlap > a_nearer  # overlap and not a_nearer, in one operation
-    for j in range(k, len(z)):
+    for j in range(k, k + fold_rows):
         a, b = (slice(None), slice(None, j)), (slice(None), slice(j, j + 1))  # markers above j, and j
         overlap = _overlap(lo, hi, a, b)
         a_nearer = z[:j] < z[j]

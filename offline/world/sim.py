@@ -364,8 +364,11 @@ class BatchSim:
         distances (K, R) to the markers that exist for the robot."""
         *markers, ids = self._candidates(rows)
         pose = self._pose[rows].astype(np.float32)
-        offsets, fold_rows = self._bank.occlusion_offsets, self._bank.fold_rows
-        x, z, visible, distance2 = see(self.camera, markers, pose, offsets, self.rng, fold_rows)
+        bank = self._bank
+        # Only the fold-back rows some robot has a marker in now: the others are padding for all.
+        fold_rows = int(bank.fold_count.take(self._piece[rows]).max(initial=0)) if bank.fold_rows else 0
+        x, z, visible, distance2 = see(self.camera, markers, pose, bank.occlusion_offsets, self.rng,
+                                       bank.window, fold_rows)
         return ids.T, x.T, z.T, visible.T, distance2
 
     def _candidates(self, rows):

@@ -96,9 +96,9 @@ def test_markers_of_other_parts_hide_and_are_hidden_by_those_of_the_window():
     markers = [a[:, None].astype(np.float32) for a in (*xy.T, np.cos(face), np.sin(face), bottom)]
     pose = np.zeros((1, 3), dtype=np.float32)
     rng = np.random.default_rng(0)
-    _, _, visible, _ = see(CameraModel(), markers, pose, range(1, 2), rng, fold_rows=2)
+    _, _, visible, _ = see(CameraModel(), markers, pose, range(1, 2), rng, window_rows=2, fold_rows=2)
     np.testing.assert_array_equal(visible[:, 0], [True, False, False, True])
-    _, _, alone, _ = see(CameraModel(), markers, pose, range(1, 2), rng, fold_rows=0)
+    _, _, alone, _ = see(CameraModel(), markers, pose, range(1, 2), rng)
     assert alone[2, 0]  # as window rows two apart, F0 and W0 were not compared
 
 
