@@ -30,6 +30,10 @@ DEFAULT_MARKER_SIZE_M = C.MARKER_SIZE_UNITS * C.UNIT_LENGTH_M  # black square ed
 # RMS corner reprojection error above which a pose is refused, px: above what true detections
 # reproject at, below the misreads (docs/perception.md, step 3).
 DEFAULT_MAX_REPROJ_PX = 1.0
+# Shortest marker side kept, px: plain OpenCV's smallest candidates (its minimum perimeter, 3 % of the
+# image width), so the detector finds every marker plain OpenCV does (docs/perception.md, "On
+# independently rendered frames"); ids beyond the track's (max_id) catch the misreads of tiny ones.
+DEFAULT_MIN_SIDE_PX = 5.0
 
 
 class FrameSizeError(ConfigError, ValueError):
@@ -78,7 +82,7 @@ class MarkerDetector:
         marker_size_m: float = DEFAULT_MARKER_SIZE_M,
         unit_length_m: float = C.UNIT_LENGTH_M,
         max_reproj_px: float = DEFAULT_MAX_REPROJ_PX,
-        min_side_px: float = 10.0,
+        min_side_px: float = DEFAULT_MIN_SIDE_PX,
         max_id: int | None = None,
         refine_edges: bool = True,
     ):
@@ -123,7 +127,6 @@ class MarkerDetector:
             return [], np.zeros(0, dtype=np.int64)
         corners = np.array([c.reshape(4, 2) for c in corners], dtype=np.float64)
         ids = ids.reshape(-1).astype(np.int64)
-        # Below about 1.7 px per bit cell the bits are misread often enough to report wrong ids.
         sides = np.linalg.norm(corners - np.roll(corners, 1, axis=1), axis=2)
         keep = sides.min(axis=1) >= self.min_side_px
         if self.max_id is not None:  # ids beyond the track's are misreads
