@@ -26,6 +26,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="std of detected x and z per unit of distance, e.g. 0.05 (default: preset's)")
     parser.add_argument("--dropout", type=float, metavar="P",
                         help="probability that a visible marker is not detected (default: the preset's)")
+    parser.add_argument("--conditions", default="ideal", metavar="NAME",
+                        help="world conditions: ideal (default), lab, dim, bright or random "
+                             "(docs/conditions.md)")
     parser.add_argument("--width", type=float, default=2.0, help="track width, units (default 2)")
     parser.add_argument("--runs", type=int, metavar="N",
                         help="runs per track and start (default: segments 1, oval 30, stress 3, track 10)")
@@ -36,6 +39,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from offline.world.conditions import conditions
+
+    conditions(args.conditions)  # an unknown name fails before anything runs
     if args.runs is not None and args.runs < 1:
         raise ConfigError("--runs must be at least 1")
     for name, value in (("--detection-noise", args.detection_noise), ("--dropout", args.dropout)):
@@ -50,7 +56,7 @@ def run(args: argparse.Namespace) -> int:
         suites.append("track")
     condition = EvaluationSetting(args.camera, args.detection_noise, args.dropout, args.width)
     result = evaluate(args.policy, suites=suites, tracks=args.track, noise=args.noise, condition=condition,
-                      runs=args.runs, seed=args.seed, max_steps=args.max_steps)
+                      runs=args.runs, seed=args.seed, max_steps=args.max_steps, conditions=args.conditions)
     text = markdown(result)
     print(text)
     if args.json:

@@ -31,19 +31,26 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     parser.add_argument("--out", required=True, help="output directory: checkpoint, replay, rewards")
     parser.add_argument("--resume", action="store_true", help="continue the run saved in --out")
+    parser.add_argument("--conditions", default="ideal", metavar="NAME",
+                        help="world conditions of the training simulators: ideal (default), lab, dim, "
+                             "bright, or random (drawn per episode: randomised); docs/conditions.md")
     parser.add_argument("--select", choices=["validation", "last"], default=None,
                         help="the exported policy: the best on the validation tracks (fast preset's "
                              "default) or the last one (paper preset's default)")
 
 
 def run(args: argparse.Namespace) -> int:
+    from offline.world.conditions import conditions
+
+    conditions(args.conditions)  # an unknown name fails before anything runs
     overrides = {}
     if args.select == "last":
         overrides["validate_every"] = 0
     elif args.select == "validation":
         overrides["validate_every"] = VALIDATE_EVERY_EPISODES
     checkpoint = train(args.algo, preset=args.preset, noise=args.noise, episodes=args.episodes,
-                       seed=args.seed, out=args.out, resume=args.resume, overrides=overrides)
+                       seed=args.seed, out=args.out, resume=args.resume, overrides=overrides,
+                       conditions=args.conditions)
     log = checkpoint["episode_log"][-100:]
     print(f"trained {checkpoint['algo']} ({checkpoint['preset']}, noise={checkpoint['noise']}) for "
           f"{checkpoint['episodes']} episodes, {checkpoint['total_env_steps']} env steps in "

@@ -63,7 +63,7 @@ def load_policy_module(checkpoint_path: str | Path) -> tuple[nn.Module, dict]:
 
     The module takes the raw observation, float32 (batch, 12), and returns the TD3 normalised action
     (batch, 1) in [-1, 1] or the DQN q_values (batch, 2). Metadata: algo, preset, noise, seed,
-    episodes, config (every hyperparameter).
+    episodes, config (every hyperparameter), conditions (the world conditions trained under).
     """
     checkpoint = read_checkpoint(checkpoint_path)
     algo = checkpoint["algo"]
@@ -71,11 +71,13 @@ def load_policy_module(checkpoint_path: str | Path) -> tuple[nn.Module, dict]:
     module.load_state_dict(checkpoint["policy_state"])
     module.eval()
     metadata = {key: checkpoint[key] for key in ("algo", "preset", "noise", "seed", "episodes", "config")}
+    metadata["conditions"] = checkpoint.get("conditions", "ideal")  # older checkpoints: the ideal world
     return module, metadata
 
 
 def save_training_state(out: Path, *, algo: str, preset: str, noise: bool, seed: int,
-                        config: TrainingSettings, agent: Agent, episode_log: list[dict], total_env_steps: int,
+                        conditions: str = "ideal", config: TrainingSettings, agent: Agent,
+                        episode_log: list[dict], total_env_steps: int,
                         wall_time_s: float = 0.0, cpu_time_s: float = 0.0, policy_state: dict | None = None,
                         selection: dict | None = None) -> None:
     """DIR/checkpoint.pt, DIR/policy.pt and DIR/replay.npz, each written to a temporary file first.
@@ -90,6 +92,7 @@ def save_training_state(out: Path, *, algo: str, preset: str, noise: bool, seed:
         "preset": preset,
         "noise": bool(noise),
         "seed": int(seed),
+        "conditions": str(conditions),
         "episodes": len(episode_log),
         "config": asdict(config),
         "policy_state": policy_state if policy_state is not None else agent.policy.state_dict(),

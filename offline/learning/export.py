@@ -54,6 +54,7 @@ def contract_from_metadata(meta: dict) -> tuple[C.PolicyContract, dict]:
     training = {
         "training_preset": str(meta.get("preset", "unknown")),
         "training_noise": bool(meta.get("noise", False)),
+        "training_conditions": str(meta.get("conditions", "ideal")),
         "training_seed": meta.get("seed"),
         "training_episodes": meta.get("episodes"),
         "training_config": meta.get("config", {}),

@@ -47,6 +47,7 @@ class TrainingRun:
     seed: int
     config: TrainingSettings
     agent: Agent
+    conditions: str = "ideal"  # the world conditions trained under (offline/world/conditions.py)
     episode_log: list[dict] = field(default_factory=list)  # one row of rewards.csv per finished episode
     total_env_steps: int = 0
     earlier_wall_time_s: float = 0.0  # spent by the earlier processes of a resumed run
@@ -63,13 +64,13 @@ class TrainingRun:
 
 
 def start_run(algo: str, *, preset: str, noise: bool, episodes: int | None, seed: int, out: Path,
-              resume: bool, overrides: dict) -> TrainingRun:
+              resume: bool, overrides: dict, conditions: str = "ideal") -> TrainingRun:
     """A new run into `out`, or (resume) the one saved there; ConfigError when that does not fit."""
     config = ALGORITHMS[algo].presets[preset]
     config = replace(config, seed=seed, episodes=episodes or config.episodes, **overrides)
     torch.set_num_threads(config.torch_threads)
     agent = ALGORITHMS[algo].agent_class(config, seed=seed)
-    run = TrainingRun(out, algo, preset, noise, seed, config, agent)
+    run = TrainingRun(out, algo, preset, noise, seed, config, agent, conditions)
     if resume:
         resume_run(run)
     elif (out / "checkpoint.pt").exists():
@@ -83,8 +84,10 @@ def resume_run(run: TrainingRun) -> None:
     if not (run.out / "checkpoint.pt").is_file():
         raise ConfigError(f"--resume: no checkpoint in {run.out}")
     previous = load_training_state(run.out, run.agent)
-    wanted = {"algo": run.algo, "preset": run.preset, "noise": run.noise, "seed": run.seed}
-    differs = [f"{k} {previous[k]!r} (asked {v!r})" for k, v in wanted.items() if previous[k] != v]
+    wanted = {"algo": run.algo, "preset": run.preset, "noise": run.noise, "seed": run.seed,
+              "conditions": run.conditions}
+    differs = [f"{k} {previous.get(k, 'ideal')!r} (asked {v!r})" for k, v in wanted.items()
+               if previous.get(k, "ideal") != v]
     if differs:
         raise ConfigError(f"--resume: {run.out} was trained with other settings: {', '.join(differs)}")
     run.episode_log = list(previous["episode_log"])
@@ -97,7 +100,8 @@ def resume_run(run: TrainingRun) -> None:
 def save_run(run: TrainingRun) -> None:
     """The checkpoint, the policy, the replay buffer and the rewards of the run as it stands."""
     save_training_state(run.out, algo=run.algo, preset=run.preset, noise=run.noise, seed=run.seed,
-                        config=run.config, agent=run.agent, episode_log=run.episode_log,
+                        conditions=run.conditions, config=run.config, agent=run.agent,
+                        episode_log=run.episode_log,
                         total_env_steps=run.total_env_steps,
                         wall_time_s=run.earlier_wall_time_s + time.monotonic() - run.started_wall_s,
                         cpu_time_s=run.earlier_cpu_time_s + time.process_time() - run.started_cpu_s,
@@ -174,17 +178,19 @@ def next_multiple(done: int, every: int) -> int:
 
 def train(algo: str, *, preset: str = "fast", noise: bool = False, episodes: int | None = None,
           seed: int = 0, out: str | Path, resume: bool = False, progress: bool = True,
-          overrides: dict | None = None) -> dict:
+          overrides: dict | None = None, conditions: str = "ideal") -> dict:
     """Train until `episodes` episodes have finished; returns the last checkpoint dict.
 
     `overrides` changes hyperparameters of the preset (for ablations; the checkpoint records them).
+    `conditions` names the world conditions of the training simulators (offline/world/conditions.py;
+    `random` draws them per episode); validation stays in the ideal world.
     """
     run = start_run(algo, preset=preset, noise=noise, episodes=episodes, seed=seed, out=Path(out),
-                    resume=resume, overrides=overrides or {})
+                    resume=resume, overrides=overrides or {}, conditions=conditions)
     config, agent, log = run.config, run.agent, run.episode_log
     angular_velocity = ALGORITHMS[algo].angular_velocity
     # A resumed run must not replay the same episodes: the simulators' seed follows the progress.
-    sims = make_training_sims(config, noise, seed=seed * 7919 + len(log))
+    sims = make_training_sims(config, noise, seed=seed * 7919 + len(log), conditions=conditions)
     observations = [sim.reset() for sim in sims]
     update_credit = 0.0
     next_checkpoint = next_multiple(len(log), CHECKPOINT_EVERY_EPISODES)

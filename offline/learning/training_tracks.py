@@ -54,14 +54,16 @@ RANDOMISED_GROUPS = (
 )
 
 
-def make_training_sims(config: TrainingSettings, noise: bool, seed: int) -> list[BatchSim]:
+def make_training_sims(config: TrainingSettings, noise: bool, seed: int,
+                       conditions: str = "ideal") -> list[BatchSim]:
     """The simulators of a run: BatchSims (auto-reset on) whose robots together are config.num_envs.
 
     "paper": one simulator of the paper's training (two random paper segments per episode).
     "randomised": the robots split over RANDOMISED_GROUPS. `noise` turns on track noise (marker
-    positions and angles displaced per episode) everywhere.
+    positions and angles displaced per episode) everywhere; `conditions` names the world conditions of
+    every simulator (offline/world/conditions.py).
     """
-    common = dict(track_noise=noise, max_steps=config.max_steps, autoreset=True)
+    common = dict(track_noise=noise, max_steps=config.max_steps, autoreset=True, conditions=conditions)
     if config.tracks == "paper":
         return [BatchSim(config.num_envs, camera=config.camera, seed=seed, **common)]
     if config.tracks != "randomised":

@@ -10,7 +10,7 @@ import numpy as np
 from offline.world.camera import OCCLUDER_SPAN
 from offline.world.centerline import MIN_LENGTH2
 from offline.world.rules import world_window
-from offline.world.track import START_OFFSETS, Track
+from offline.world.track import START_OFFSETS, Track, TrackSpecError
 from onboard.errors import ConfigError
 
 START_NAMES = ("L", "C", "R")
@@ -112,3 +112,16 @@ def start_codes(starts, n: int) -> np.ndarray | None:
             raise ConfigError(f"unknown start {s!r}: use L, C, R, 'random' or a sequence of them")
         codes.append(START_NAMES.index(key))
     return np.array(codes)[np.arange(n) % len(codes)]
+
+
+def check_sim_arguments(num_envs: int, tracks, track_assignment: str):
+    """BatchSim's tracks argument as a list of specs or None; ConfigError / TrackSpecError when bad."""
+    if num_envs < 1:
+        raise ConfigError(f"num_envs must be >= 1, got {num_envs}")
+    if isinstance(tracks, str):
+        tracks = [tracks]
+    if tracks is not None and len(tracks) == 0:
+        raise TrackSpecError("tracks: give at least one track spec, or None for random two-segment tracks")
+    if track_assignment not in ("cycle", "random"):
+        raise ConfigError(f"track_assignment must be 'cycle' or 'random', got {track_assignment!r}")
+    return tracks

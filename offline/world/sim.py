@@ -14,7 +14,8 @@ batch, never a Python loop over robots:
    the marker pair, the reward 10 cos(6 theta) clipped at 0 toward the pair's midpoint;
 4. end: finished, crashed or lost (offline/world/rules.py); truncated after max_steps; finished robots
    start their next episode (autoreset) or stand still.
-Every random draw comes from the simulator's seeded generator.
+Under ``conditions`` other than ideal (offline/world/conditions.py) motion, sight and marker placement
+follow offline/world/dynamics.py. Every random draw comes from the simulator's seeded generator.
 """
 
 from __future__ import annotations
@@ -25,13 +26,13 @@ from functools import lru_cache
 
 import numpy as np
 
-from offline.world.bank import ID_DTYPE, TrackBank, start_codes
+from offline.world.bank import ID_DTYPE, TrackBank, check_sim_arguments, start_codes
 from offline.world.camera import CameraModel, Latency, camera_model, see
 from offline.world.centerline import near_pieces, pairs_passed, project
+from offline.world.dynamics import Dynamics, misplace, true_distance2
 from offline.world.rules import STEP_S, STEP_UNITS, crash_rule, episode_ends
-from offline.world.track import TWO_SEGMENT_SPECS, Track, TrackSpecError, apply_track_noise, build_track
+from offline.world.track import TWO_SEGMENT_SPECS, Track, apply_track_noise, build_track
 from onboard import contract as C
-from onboard.errors import ConfigError
 from onboard.perception.state import build_state, find_pair, finish_seen, reward
 
 # Centre-line pieces searched around a robot's last one each step: pieces are 0.25 units or shorter
@@ -70,8 +71,9 @@ class BatchSim:
         seed: int | None = None,
         autoreset: bool = True,
         track_assignment: str = "cycle",
+        conditions="ideal",  # a name, or a Conditions of offline/world/conditions.py
     ):
-        tracks = _check_arguments(num_envs, tracks, track_assignment)
+        tracks = check_sim_arguments(num_envs, tracks, track_assignment)
         self.num_envs = n = int(num_envs)
         self.camera = camera_model(camera)
         self.width = float(width)
@@ -84,8 +86,10 @@ class BatchSim:
         self._fixed_track = np.arange(n) % len(self._bank.specs)
         self._start_code = start_codes(starts, n)
         self.rng = np.random.default_rng(seed)
+        self._dynamics = Dynamics.of(conditions, n)  # None in the ideal world
         self.window = self._bank.window
         self._init_robots()
+        self._seen = self._pose if self._dynamics is None else self._dynamics.capture_pose  # the camera's
         self._init_markers()
         self._init_first_views()
 
@@ -128,7 +132,7 @@ class BatchSim:
         track and start and copied from then on (the cost is in docs/simulator.md)."""
         self._first_views = None  # per (track, start): each of _first_view_state()'s values
         cam = self.camera
-        if self.track_noise or cam.noise_per_unit or cam.dropout or self._latency:
+        if self.track_noise or cam.noise_per_unit or cam.dropout or self._latency or self._dynamics:
             return
         t = len(self._bank.specs)
         self._first_known = np.zeros((t, 3), dtype=bool)
@@ -166,7 +170,7 @@ class BatchSim:
     def set_poses(self, poses) -> None:
         """Place the robots at poses (N, 3) x, y, yaw (world units / rad) without starting new episodes."""
         poses = np.asarray(poses, dtype=np.float64).reshape(self.num_envs, 3)
-        self._pose[:] = poses
+        self._pose[:] = self._seen[:] = poses
         for i in range(self.num_envs):  # a global search on each robot's track (not in the hot path)
             track = self.track(i)
             s, _ = track.project(poses[i, :2])
@@ -204,7 +208,7 @@ class BatchSim:
             self._steps += 1
         else:
             moving = ~self._done
-            self._move(np.where(moving, w, 0.0), np.where(moving, STEP_UNITS, 0.0))
+            self._move(np.where(moving, w, 0.0), np.where(moving, STEP_UNITS, 0.0), moving)
             self._steps += moving
         ids, x, z, valid, distance2 = self._detect(slice(None))
         # (N, K) views of the camera's (K, N) arrays, no copies: the state functions reduce along rows.
@@ -280,6 +284,8 @@ class BatchSim:
         start = self.rng.integers(0, 3, size=n) if self._start_code is None else self._start_code[rows]
         self._track[rows] = tr
         self._pose[rows] = bank.start[tr, start]
+        if self._dynamics is not None:
+            self._dynamics.start_episodes(rows, self._pose, self.rng)
         self._vertex[rows] = 0
         self._s[rows] = 0.0
         self._steps[rows] = 0
@@ -297,6 +303,8 @@ class BatchSim:
         xy, yaw = bank.marker_xy[tr], bank.marker_yaw[tr]
         if self.track_noise:
             xy, yaw = apply_track_noise(xy, yaw, self.rng)
+        if self._dynamics is not None:
+            xy, yaw = misplace(xy, yaw, rows, self._dynamics.samples, self.rng)
         self._mx[rows], self._my[rows] = xy[..., 0], xy[..., 1]
         self._nx[rows], self._ny[rows] = np.cos(yaw), np.sin(yaw)
         self._bottom[rows] = bank.marker_height[tr] - C.MARKER_SIZE_UNITS / 2.0 - self.camera.height
@@ -331,13 +339,16 @@ class BatchSim:
         self._has_pair[rows], _, _, self._theta[rows], _, _ = find_pair(ids, x, z, valid)
 
     # --- motion and the centre line -------------------------------------------------------------
-    def _move(self, w: np.ndarray, v_step) -> None:
-        """Unicycle over one step, integrated at the mid-step heading (exact enough at 0.08 rad/step)."""
+    def _move(self, w: np.ndarray, v_step, moving=None) -> None:
+        """Unicycle over one step at the mid-step heading (exact enough at 0.08 rad/step), or dynamics'."""
         pose = self._pose
-        mid_yaw = pose[:, 2] + 0.5 * w * STEP_S
-        pose[:, 0] += v_step * np.cos(mid_yaw)
-        pose[:, 1] += v_step * np.sin(mid_yaw)
-        pose[:, 2] = np.mod(pose[:, 2] + w * STEP_S + math.pi, 2 * math.pi) - math.pi
+        if self._dynamics is not None:
+            self._dynamics.move(pose, w, moving)
+        else:
+            mid_yaw = pose[:, 2] + 0.5 * w * STEP_S
+            pose[:, 0] += v_step * np.cos(mid_yaw)
+            pose[:, 1] += v_step * np.sin(mid_yaw)
+            pose[:, 2] = np.mod(pose[:, 2] + w * STEP_S + math.pi, 2 * math.pi) - math.pi
         self._follow_centerline(slice(None))
 
     def _follow_centerline(self, rows) -> None:
@@ -361,14 +372,16 @@ class BatchSim:
     # --- camera -----------------------------------------------------------------------------------
     def _detect(self, rows):
         """What each camera sees: (ids, x, z, valid) (R, K) in camera axes, and the squared true
-        distances (K, R) to the markers that exist for the robot."""
+        distances (K, R) to the markers that exist for the robot, from its true pose."""
         *markers, ids = self._candidates(rows)
-        pose = self._pose[rows].astype(np.float32)
+        pose = self._seen[rows].astype(np.float32)
         bank = self._bank
         # Only the fold-back rows some robot has a marker in now: the others are padding for all.
         fold_rows = int(bank.fold_count.take(self._piece[rows]).max(initial=0)) if bank.fold_rows else 0
         x, z, visible, distance2 = see(self.camera, markers, pose, bank.occlusion_offsets, self.rng,
                                        bank.window, fold_rows)
+        if self._dynamics is not None:  # the camera saw the capture pose; the crash rule takes the true one
+            distance2 = true_distance2(markers, self._pose[rows])
         return ids.T, x.T, z.T, visible.T, distance2
 
     def _candidates(self, rows):
@@ -385,15 +398,3 @@ class BatchSim:
             self._cache_key[moved] = key[moved]
         return (*self._cache[:, :, rows], self._cache_ids[:, rows])
 
-
-def _check_arguments(num_envs: int, tracks, track_assignment: str):
-    """The tracks argument as a list of specs or None; ConfigError / TrackSpecError on bad arguments."""
-    if num_envs < 1:
-        raise ConfigError(f"num_envs must be >= 1, got {num_envs}")
-    if isinstance(tracks, str):
-        tracks = [tracks]
-    if tracks is not None and len(tracks) == 0:
-        raise TrackSpecError("tracks: give at least one track spec, or None for random two-segment tracks")
-    if track_assignment not in ("cycle", "random"):
-        raise ConfigError(f"track_assignment must be 'cycle' or 'random', got {track_assignment!r}")
-    return tracks
