@@ -18,6 +18,7 @@ import re
 from pathlib import Path
 
 from offline.tools.arguments import accept_track_specs, check_track_specs
+from offline.world.conditions import conditions
 from onboard.errors import ConfigError
 
 
@@ -33,6 +34,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--noise", action="store_true",
                         help="track noise (markers moved +/-0.05 units, turned +/-15 deg), new per run")
     parser.add_argument("--seed", type=int, default=0, help="seed of the first noisy run (default 0)")
+    parser.add_argument("--conditions", default="ideal", metavar="NAME",
+                        help="world conditions: ideal (default), lab, dim, bright or random, drawn per run "
+                             "from --seed (docs/conditions.md)")
     parser.add_argument("--realtime", action="store_true", help="pace virtual time to the wall clock")
     parser.add_argument("--camera", default="d435", help="sim camera intrinsics (default d435, 640x480)")
     parser.add_argument("--world", choices=("fast", "mujoco"), default="fast",
@@ -72,6 +76,7 @@ def run(args: argparse.Namespace) -> int:
     # Every mistake fails before anything runs: the policy file, each track spec.
     load_policy(args.policy)
     check_track_specs(args.track)
+    conditions(args.conditions)
     if args.world == "mujoco":
         from offline.mujoco.scene import import_mujoco
 
@@ -111,7 +116,8 @@ def _race_track(args: argparse.Namespace, spec: str, starts: list[str], out: Pat
                 args.policy, spec, start, log_dir=out, noise=args.noise,
                 seed=args.seed + index if args.noise else None, realtime=args.realtime,
                 camera=args.camera, max_cycles=args.max_cycles, speed_scale=args.speed_scale,
-                world_kind=args.world, progress=not args.quiet,
+                world_kind=args.world, progress=not args.quiet, conditions=args.conditions,
+                conditions_seed=args.seed + index,
             )
             results.append(result)
             print(describe(result), flush=True)

@@ -65,18 +65,20 @@ class SimCamera(FrameSource):
         else:
             self._use_window(self.world.window())
             grey = self._render(tick)
-        self._frame = Frame(np.broadcast_to(grey[:, :, None], (*grey.shape, 3)), tick / CAMERA_FPS, tick)
+        # Stamped at capture, as the D435 stamps its frames: the latency before the tick.
+        captured = tick / CAMERA_FPS - self.world.latency_s
+        self._frame = Frame(np.broadcast_to(grey[:, :, None], (*grey.shape, 3)), captured, tick)
         return self._frame
 
     def _render(self, tick: int) -> np.ndarray:
         """The tick's frame: the renderer's, or formed under the conditions with the robot's motion.
 
-        The tick pose is the middle of the exposure; the robot's (v, w) is the emulator's now (the
-        daemon reads frames at cycle times, which are ticks)."""
+        The tick pose is the middle of the exposure (the world's latency before the tick), the robot's
+        (v, w) the base's then."""
         pose = self.world.tick_pose
         if self.formation is None:
             return self._renderer.render_grey(pose, **self.effects)
-        v_m_s, w_rad_s = self.world.emulator.velocity
+        v_m_s, w_rad_s = self.world.tick_velocity
         grey = self._renderer.render_grey(
             pose, motion=self.formation.motion(v_m_s / self.world.unit_length_m, w_rad_s), **self.effects
         )

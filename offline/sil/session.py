@@ -49,6 +49,7 @@ import numpy as np
 
 from offline.sil.camera import CAMERA_INTRINSICS, SimCamera
 from offline.sil.world import SAME_INSTANT_S, Crash, World
+from offline.world.conditions import conditions as named_conditions
 from onboard import contract as C
 from onboard.clocks import VirtualClock
 from onboard.config import from_dict
@@ -133,6 +134,8 @@ class SilSession:
         effects: dict | None = None,
         speed_scale: float = 1.0,
         world_kind: str = "fast",
+        conditions: str = "ideal",
+        conditions_seed: int = 0,
     ):
         from offline.world.track import build_track
 
@@ -150,6 +153,10 @@ class SilSession:
         self.max_cycles = max_cycles or C.MAX_EPISODE_STEPS
         self.effects = effects or {}
         self.track = build_track(spec, noise=noise, seed=seed)
+        # The run's world conditions (offline/world/conditions.py): one draw, seeded. The driver always
+        # limits acceleration, as on the robot, whatever the conditions.
+        self.conditions = named_conditions(conditions).draw(np.random.default_rng(conditions_seed))
+        self.conditions_seed = conditions_seed
         self.config = from_dict({
             "policy": {"path": self.policy_source},
             "camera": {"uri": "sim"},
@@ -182,8 +189,10 @@ class SilSession:
         link = os.path.join(self._link_dir.name, "kobuki")
         self.emulator = KobukiEmulator(stepped=True, link=link, motion=motion).start()
         try:
-            self.world = World(self.track, self.emulator, self.clock, start=self.start, unit_length_m=unit)
-            self.camera = SimCamera(self.world, self.intrinsics, renderer=self.renderer, **self.effects)
+            self.world = World(self.track, self.emulator, self.clock, start=self.start, unit_length_m=unit,
+                               latency_s=self.conditions.latency_s)
+            self.camera = SimCamera(self.world, self.intrinsics, renderer=self.renderer,
+                                    conditions=self.conditions, seed=self.conditions_seed, **self.effects)
             self.driver = KobukiDriver(self.emulator.path, clock=self.clock.now)
             self._open_driver()
             self.world.driver = self.driver

@@ -66,7 +66,8 @@ class World:
     """
 
     def __init__(self, track, emulator, clock: VirtualClock, *, start: str = "C",
-                 unit_length_m: float = C.UNIT_LENGTH_M, camera_range_units: float | None = None):
+                 unit_length_m: float = C.UNIT_LENGTH_M, camera_range_units: float | None = None,
+                 latency_s: float = 0.0):
         if camera_range_units is None:  # the simulated camera's depth range (the paper's Gazebo clip)
             camera_range_units = CameraModel().max_range
 
@@ -75,6 +76,8 @@ class World:
         self.clock = clock
         clock.world = self
         self.unit_length_m = unit_length_m
+        # Capture (mid-exposure) to command landing: a tick's frame shows the pose latency_s before it.
+        self.latency_s = float(latency_s)
         self.driver = None
         self.crash: Crash | None = None
         self.on_advance: Callable[[World], None] | None = None  # called at the end of every advance
@@ -86,7 +89,8 @@ class World:
         x, y, yaw = track.start_pose(start)
         emulator.set_pose(x * unit_length_m, y * unit_length_m, yaw)
         self.camera_tick = math.floor((clock.now() + SAME_INSTANT_S) * CAMERA_FPS)  # newest tick
-        self.tick_pose = self.pose_units()  # the true pose at that tick
+        self.tick_pose = self.pose_units()  # the true pose at that tick's capture (latency_s before it)
+        self.tick_velocity = emulator.velocity  # the base's (v m/s, w rad/s) then
         self.path: list[tuple[float, float, float, float]] = []  # (t, x, y, yaw) per advance, units
         self._observe()
 
@@ -117,7 +121,9 @@ class World:
         # The newest camera tick at or before t; a cycle time a rounding error short of a tick is that
         # tick (the daemon adds up periods).
         tick = math.floor((t + SAME_INSTANT_S) * CAMERA_FPS)
-        tick_t = tick / CAMERA_FPS
+        tick_t = tick / CAMERA_FPS - self.latency_s  # when that tick's frame was captured
+        if self.latency_s and tick > self.camera_tick and tick_t <= self.clock.now() + SAME_INSTANT_S:
+            self._capture(tick)  # captured before this advance began: the oldest pose at hand
         while self.clock.now() < t:
             stop = t
             if self._events and self._events[0][0] < t - SAME_INSTANT_S:
@@ -137,12 +143,16 @@ class World:
             self._await_feedback()
             self._deliver_commands()
             if tick > self.camera_tick and stop >= tick_t - SAME_INSTANT_S:
-                self.camera_tick, self.tick_pose = tick, self.pose_units()
+                self._capture(tick)
             while self._events and self._events[0][0] <= stop + SAME_INSTANT_S:
                 self._events.pop(0)[2]()
                 self._deliver_commands()
         self._observe()
         self._await_feedback()
+
+    def _capture(self, tick: int) -> None:
+        """The newest camera tick is ``tick``: its frame shows the robot as it is now."""
+        self.camera_tick, self.tick_pose, self.tick_velocity = tick, self.pose_units(), self.emulator.velocity
 
     def _next_packet_t(self) -> float:
         """The virtual time of the emulator's next feedback packet."""
