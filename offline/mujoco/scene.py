@@ -50,6 +50,7 @@ WHEEL_TORQUE_LIMIT_NM = 0.5
 WHEEL_GAIN_NM_S = 5.0  # velocity actuator gain: torque per rad/s of wheel speed error
 CASTER_RADIUS_M = 0.012
 CASTER_OFFSET_M = 0.12  # front and back of the wheel axle
+FLOOR_MARGIN_M = 30.0  # floor beyond the farthest marker (the camera's far clip is 60 m)
 
 
 def import_mujoco():
@@ -192,6 +193,9 @@ class TrackScene:
             markers.append(_marker_xml(row, xy, float(track.marker_normal_yaw[row]),
                                        float(track.marker_height[row]) * unit, pad_m))
         w, h = self.intrinsics.width, self.intrinsics.height
+        # A finite floor drawn as one quad: an infinite plane is drawn as a fine grid of them, which
+        # costs more than all the markers (its third size is the grid's spacing).
+        floor = float(np.abs(np.asarray(track.marker_xy)).max()) * unit + FLOOR_MARGIN_M
         xml = f"""<mujoco model="racer track {track.spec}">
   <option timestep="{TIMESTEP_S}" integrator="implicitfast"/>
   <visual>
@@ -204,11 +208,11 @@ class TrackScene:
     <texture name="sky" type="skybox" builtin="gradient" rgb1="0.62 0.62 0.62" rgb2="0.55 0.55 0.55"
              width="32" height="32"/>
     <material name="board" rgba="0.35 0.35 0.35 1" specular="0"/>
-    <material name="floor" rgba="0.45 0.45 0.45 1" specular="0"/>
+    <material name="floor" rgba="0.75 0.75 0.75 1" specular="0"/>
     {"".join(materials)}
   </asset>
   <worldbody>
-    <geom name="floor" type="plane" size="0 0 0.05" material="floor" group="0"/>
+    <geom name="floor" type="plane" size="{floor} {floor} {floor}" material="floor" group="0"/>
     {_camera_xml(self.intrinsics)}
     {chr(10).join(markers)}
     {_robot_xml()}

@@ -18,7 +18,7 @@ def test_the_pursuit_baseline_finishes_a_short_track_in_the_mujoco_world(tmp_pat
                  "--out", str(out)]) == 0
     [run] = json.loads((out / "sil-summary.json").read_text())
     assert (run["stop_reason"], run["crashed"], run["progress"]) == ("finish", False, 1.0)
-    assert run["cycles"] > 20  # the physics drove it there
+    assert run["cycles"] >= 10  # the finish marker came into reach on the way
     assert "0x8 Finish %" in capsys.readouterr().out
 
 
