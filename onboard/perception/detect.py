@@ -101,6 +101,9 @@ class MarkerDetector:
         params.cornerRefinementMethod = cv2.aruco.CORNER_REFINE_SUBPIX
         # Candidates smaller than the detections kept are not worth ArUco's time (a third of it).
         params.minMarkerPerimeterRate = 4.0 * self.min_side_px / max(intrinsics.width, intrinsics.height)
+        # Bits read from 8 x 8 px per cell of the unwarped marker (OpenCV: 4): blurred and dim markers
+        # decode more often (docs/detection_model.md, "Detector tuning").
+        params.perspectiveRemovePixelPerCell = 8
         self._dictionary = aruco_dictionary(dictionary)
         self._detector = cv2.aruco.ArucoDetector(self._dictionary, params)
         self._object_points = marker_object_points(self.marker_size_m)

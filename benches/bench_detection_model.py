@@ -1,0 +1,174 @@
+"""Measure the real detector on rendered frames: the simulator's measured detection model.
+
+    python benches/bench_detection_model.py [--frames 2] [--out docs/detection_model.json]
+
+For every cell of a grid over distance (track units), viewing angle (degrees between the marker's
+normal and the line of sight), horizontal blur length (px) and signal (light x gain x exposure over
+the reference exposure, offline/world/imaging/formation.py) at two gains, renders ``--frames`` frames
+of markers at that distance and angle (three side by side, 17 degrees apart, from 1.5 units on; one
+nearer) at the track's marker heights, through the image formation (ink, exposure with clipping, shot
+and read noise at 2 grey levels times the gain; blur from turning at the rate that smears by the
+cell's length in 25 ms), and runs the daemon's detector (onboard/perception/detect.py MarkerDetector,
+as `build_detector` makes it). Per cell: the fraction of markers detected (the right id within 20 %
++ 0.1 units of the truth) and the RMS error of x and z of those detections, units.
+
+Writes the table as JSON (docs/detection_model.json, what offline/world/imaging/detection_model.py
+loads) and a readable summary as Markdown beside it (docs/detection_model.md).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import itertools
+import json
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+
+from offline.world.conditions import IDEAL_SAMPLE
+from offline.world.imaging.formation import REFERENCE_EXPOSURE_MS, ImageFormation
+from offline.world.render import MarkerRenderer, Markers, Motion
+from onboard.camera.intrinsics import D435_640X480
+from onboard.perception.detect import MarkerDetector
+
+AXES = {
+    "distance_units": [0.5, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0, 10.0, 11.0],
+    "viewing_angle_deg": [0.0, 30.0, 50.0, 65.0, 75.0],
+    "blur_px": [0.0, 3.0, 6.0, 10.0, 15.0, 22.0],
+    "signal": [0.25, 0.5, 1.0, 2.0, 4.0],
+    "gain": [1.0, 4.0],
+}
+HEIGHTS_UNITS = (0.1, 0.5, 0.6)  # the track's marker centre heights (the camera at 0.3)
+READ_NOISE = 2.0  # grey levels at gain 1 (docs/conditions.md)
+BEARINGS_DEG = (-17.0, 0.0, 17.0)
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def cell_scene(distance: float, angle_deg: float, rng) -> Markers:
+    """Markers at ``distance`` ahead of a robot at the origin looking along +x, each seen at
+    ``angle_deg`` off its normal (turned either way at random), at the track's heights."""
+    bearings = BEARINGS_DEG if distance >= 1.5 else (0.0,)
+    ids, xy, yaw, height = [], [], [], []
+    for b in bearings:
+        b = math.radians(b + rng.uniform(-3, 3))
+        ids.append(int(rng.integers(1, 180)))
+        xy.append((distance * math.cos(b), distance * math.sin(b)))
+        yaw.append(b + math.pi + math.radians(angle_deg) * rng.choice([-1.0, 1.0]))
+        height.append(float(rng.choice(HEIGHTS_UNITS)))
+    return Markers(np.array(ids), np.array(xy), np.array(yaw), np.array(height))
+
+
+def measure_cell(detector, distance, angle_deg, blur_px, signal, gain, frames: int, seed: int):
+    """(markers shown, detected, sum of x error^2, sum of z error^2) over ``frames`` frames of a cell."""
+    rng = np.random.default_rng(seed)
+    exposure_ms = REFERENCE_EXPOSURE_MS
+    sample = dataclasses.replace(IDEAL_SAMPLE, name="measure", exposure_ms=exposure_ms, gain=gain,
+                                 light=signal / gain, read_noise=READ_NOISE)
+    w = blur_px / (exposure_ms / 1000.0 * D435_640X480.fx)
+    shown = found = 0
+    sx = sz = 0.0
+    for k in range(frames):
+        markers = cell_scene(distance, angle_deg, rng)
+        renderer = MarkerRenderer(markers, D435_640X480)
+        formation = ImageFormation(sample, D435_640X480, seed=int(rng.integers(1 << 30)))
+        grey = renderer.render_grey((0.0, 0.0, 0.0), motion=Motion(w_rad_s=w, exposure_s=exposure_ms / 1e3))
+        frame = formation.expose(grey, renderer, (0.0, 0.0, 0.0), k)
+        truth = renderer.marker_centres_camera((0.0, 0.0, 0.0))
+        row = {int(i): j for j, i in enumerate(markers.ids)}
+        shown += len(markers.ids)
+        for d in detector.detect(frame):
+            j = row.pop(d.id, None)
+            if j is not None and abs(d.z - truth[j, 2]) < 0.2 * truth[j, 2] + 0.1:
+                found += 1
+                sx += (d.x - truth[j, 0]) ** 2
+                sz += (d.z - truth[j, 2]) ** 2
+    return shown, found, sx, sz
+
+
+def measure(axes: dict, frames: int, seed: int = 0, progress=None) -> dict:
+    """The table over ``axes`` (a dict like AXES): p_detect, x_rms_units, z_rms_units, markers."""
+    detector = MarkerDetector(D435_640X480, max_id=180)  # as build_detector makes it for a 90-pair track
+    shape = tuple(len(v) for v in axes.values())
+    shown, found = np.zeros(shape, int), np.zeros(shape, int)
+    sx, sz = np.zeros(shape), np.zeros(shape)
+    for n, index in enumerate(itertools.product(*(range(s) for s in shape))):
+        values = [axis[i] for axis, i in zip(axes.values(), index, strict=True)]
+        shown[index], found[index], sx[index], sz[index] = measure_cell(
+            detector, *values, frames=frames, seed=seed * 1_000_003 + n)
+        if progress is not None and n % 200 == 0:
+            progress(n, int(np.prod(shape)))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        x_rms, z_rms = np.sqrt(sx / found), np.sqrt(sz / found)
+    return {
+        "axes": axes,
+        "p_detect": (found / shown).round(4).tolist(),
+        "x_rms_units": np.where(found > 0, x_rms, np.nan).round(5).tolist(),
+        "z_rms_units": np.where(found > 0, z_rms, np.nan).round(5).tolist(),
+        "markers": shown.tolist(),
+    }
+
+
+def markdown(table: dict) -> str:
+    """The table's summary: P(detect) against distance for each angle, blur and signal at gain 1."""
+    axes, p = table["axes"], np.array(table["p_detect"])
+    z = np.array(table["z_rms_units"], dtype=float)
+    d = axes["distance_units"]
+    head = "| | " + " | ".join(f"{v:g}" for v in d) + " |\n|---|" + "---|" * len(d) + "\n"
+    out = [HEADER.format(frames=table["frames_per_cell"], markers=int(np.sum(table["markers"])))]
+    sig1, blur0, ang0 = axes["signal"].index(1.0), axes["blur_px"].index(0.0), 0
+    sections = (
+        ("viewing angle (blur 0, signal 1, gain 1)", "viewing_angle_deg", "deg",
+         lambda i: p[:, i, blur0, sig1, 0]),
+        ("blur (viewing angle 0, signal 1, gain 1)", "blur_px", "px", lambda i: p[:, ang0, i, sig1, 0]),
+        ("signal (viewing angle 0, blur 0, gain 1)", "signal", "", lambda i: p[:, ang0, blur0, i, 0]),
+        ("signal at gain 4 (viewing angle 0, blur 0)", "signal", "", lambda i: p[:, ang0, blur0, i, 1]),
+        ("blur at viewing angle 50 (signal 1, gain 1)", "blur_px", "px", lambda i: p[:, 2, i, sig1, 0]),
+    )
+    for title, axis, unit, pick in sections:
+        out.append(f"\n### P(detect) by distance (units) and {title}\n\n" + head)
+        for i, v in enumerate(axes[axis]):
+            out.append(f"| {v:g} {unit} | " + " | ".join(f"{x:.2f}" for x in pick(i)) + " |\n")
+    out.append("\n### RMS z error (units) by distance, viewing angle 0, blur 0, signal 1, gain 1\n\n" + head)
+    out.append("| z | " + " | ".join("-" if math.isnan(x) else f"{x:.3f}" for x in z[:, 0, blur0, sig1, 0])
+               + " |\n")
+    return "".join(out)
+
+
+HEADER = """# The measured detection model
+
+Generated by `python benches/bench_detection_model.py` (do not edit by hand): the daemon's detector
+(onboard/perception/detect.py) on frames of the fast renderer through the image formation
+(offline/world/imaging/formation.py), {frames} frames per cell, {markers} markers in all. The full
+table is docs/detection_model.json; offline/world/imaging/detection_model.py interpolates it for the
+simulator's camera under every condition but `ideal`. Axes: distance in track units (0.85 m), viewing
+angle between the marker's normal and the line of sight, horizontal blur length in px (the turn
+during the exposure), signal = light x gain x exposure / 25 ms (1 = the lab's white pad at full
+white), gain (noise grows with it). A detection counts when its id is right and its z is within 20 %
++ 0.1 units of the truth.
+"""
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--frames", type=int, default=2, help="frames per cell (3 markers each, 1 nearer)")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--out", default=str(ROOT / "docs" / "detection_model.json"))
+    args = parser.parse_args()
+    start = time.perf_counter()
+    def progress(n, total):
+        print(f"cell {n} of {total}, {time.perf_counter() - start:.0f} s", flush=True)
+
+    table = measure(AXES, args.frames, args.seed, progress=progress)
+    table = {"frames_per_cell": args.frames, "seed": args.seed, "read_noise": READ_NOISE,
+             "reference_exposure_ms": REFERENCE_EXPOSURE_MS, "intrinsics": "D435_640X480", **table}
+    out = Path(args.out)
+    out.write_text(json.dumps(table, separators=(",", ":")) + "\n")
+    out.with_suffix(".md").write_text(markdown(table))
+    print(f"wrote {out} and {out.with_suffix('.md')} in {time.perf_counter() - start:.0f} s")
+
+
+if __name__ == "__main__":
+    main()
