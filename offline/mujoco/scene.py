@@ -14,7 +14,9 @@ floor, z up). What the model holds:
   contact priority, so that their zero friction wins over the floor's (MuJoCo otherwise combines the
   larger); its frame's origin is the ground point below the centre between the wheels;
 - the D435: a world camera with the session's intrinsics (``sensorsize``, ``focalpixel``,
-  ``principalpixel``), placed for each frame by offline/mujoco/camera.py.
+  ``principalpixel``; the fast renderer's near clip), placed for each frame by
+  offline/mujoco/camera.py;
+- a room: a grey floor and four light walls around the track (the fast renderer's floor and wall).
 
 Visual groups: the markers are drawn in MARKER_GROUP, hidden markers move to HIDDEN_GROUP and the
 robot's geoms are in ROBOT_GROUP (the camera sits inside the robot, which it never sees).
@@ -28,6 +30,7 @@ import cv2
 import numpy as np
 
 from kobuki.kinematics import WHEEL_RADIUS_M, WHEELBASE_M
+from offline.world.render import NEAR_PLANE_UNITS, PAD_SIZE_UNITS
 from onboard import contract as C
 from onboard.camera.intrinsics import Intrinsics
 from onboard.errors import ConfigError
@@ -35,7 +38,6 @@ from onboard.perception.detect import aruco_dictionary
 
 TIMESTEP_S = 0.002
 MARKER_GROUP, ROBOT_GROUP, HIDDEN_GROUP = 1, 3, 4
-PAD_SIZE_UNITS = 0.2  # white pad around the black square (as offline/world/render.py)
 PLATE_THICKNESS_M = 0.001  # the printed plate, in front of its board
 BOARD_THICKNESS_M = 0.004
 POST_RADIUS_M = 0.008
@@ -50,7 +52,7 @@ WHEEL_TORQUE_LIMIT_NM = 0.5
 WHEEL_GAIN_NM_S = 5.0  # velocity actuator gain: torque per rad/s of wheel speed error
 CASTER_RADIUS_M = 0.012
 CASTER_OFFSET_M = 0.12  # front and back of the wheel axle
-FLOOR_MARGIN_M = 30.0  # floor beyond the farthest marker (the camera's far clip is 60 m)
+ROOM_MARGIN_M = 20.0  # the room's walls beyond the farthest marker
 
 
 def import_mujoco():
@@ -143,6 +145,19 @@ def _robot_xml() -> str:
     )
 
 
+def _room_xml(half_m: float) -> str:
+    """The floor and four walls of a square room, each drawn as one quad (an infinite plane is drawn
+    as a fine grid of them, and a skybox costs more than all the markers; a plane's third size is
+    its grid's spacing)."""
+    size = f'size="{_numbers(half_m, half_m, half_m)}"'
+    walls = "".join(
+        f'<geom type="plane" {size} pos="{_numbers(half_m * x, half_m * y, 0)}" '
+        f'zaxis="{_numbers(-x, -y, 0)}" material="wall" contype="0" conaffinity="0" group="0"/>'
+        for x, y in ((1, 0), (-1, 0), (0, 1), (0, -1))
+    )
+    return f'<geom name="floor" type="plane" {size} material="floor" group="0"/>{walls}'
+
+
 def _actuators_xml() -> str:
     limit = _numbers(-WHEEL_TORQUE_LIMIT_NM, WHEEL_TORQUE_LIMIT_NM)
     return "".join(
@@ -193,26 +208,25 @@ class TrackScene:
             markers.append(_marker_xml(row, xy, float(track.marker_normal_yaw[row]),
                                        float(track.marker_height[row]) * unit, pad_m))
         w, h = self.intrinsics.width, self.intrinsics.height
-        # A finite floor drawn as one quad: an infinite plane is drawn as a fine grid of them, which
-        # costs more than all the markers (its third size is the grid's spacing).
-        floor = float(np.abs(np.asarray(track.marker_xy)).max()) * unit + FLOOR_MARGIN_M
+        room = float(np.abs(np.asarray(track.marker_xy)).max()) * unit + ROOM_MARGIN_M
+        # The clip planes are in units of the model's extent: an extent of 1 makes them metres.
         xml = f"""<mujoco model="racer track {track.spec}">
   <option timestep="{TIMESTEP_S}" integrator="implicitfast"/>
   <visual>
     <global offwidth="{w}" offheight="{h}"/>
     <quality offsamples="0" shadowsize="0"/>
     <headlight ambient="0.6 0.6 0.6" diffuse="0.4 0.4 0.4" specular="0 0 0"/>
-    <map znear="0.02" zfar="60"/>
+    <map znear="{NEAR_PLANE_UNITS * unit:.6g}" zfar="{4 * room:.6g}"/>
   </visual>
+  <statistic extent="1" center="0 0 0"/>
   <asset>
-    <texture name="sky" type="skybox" builtin="gradient" rgb1="0.62 0.62 0.62" rgb2="0.55 0.55 0.55"
-             width="32" height="32"/>
     <material name="board" rgba="0.35 0.35 0.35 1" specular="0"/>
     <material name="floor" rgba="0.75 0.75 0.75 1" specular="0"/>
+    <material name="wall" rgba="0.62 0.62 0.62 1" specular="0"/>
     {"".join(materials)}
   </asset>
   <worldbody>
-    <geom name="floor" type="plane" size="{floor} {floor} {floor}" material="floor" group="0"/>
+    {_room_xml(room)}
     {_camera_xml(self.intrinsics)}
     {chr(10).join(markers)}
     {_robot_xml()}
