@@ -13,8 +13,10 @@ A marker is detected when all of these hold -
     against each other: cheap, and on this layout the markers that line up are those of the same side
     two pairs apart. A fold-back marker (another part of the track in view, offline/world/rules.py)
     is tested against every other marker.
-Then, optionally: Gaussian noise on x and z with a standard deviation proportional to the distance,
-and dropout of single detections. Every random draw comes from the generator the caller passes.
+Under every condition but ideal, the measured detection model (offline/world/imaging/detection_model.py)
+replaces the first, third and fourth rules (see ``see``). Then, optionally: Gaussian noise on x and z
+with a standard deviation proportional to the distance, and dropout of single detections. Every
+random draw comes from the generator the caller passes.
 """
 
 from __future__ import annotations
@@ -78,7 +80,7 @@ def camera_model(camera: str | CameraModel) -> CameraModel:
 
 
 def see(cam: CameraModel, markers, pose: np.ndarray, occluder_offsets, rng: np.random.Generator,
-        window_rows: int | None = None, fold_rows: int = 0):
+        window_rows: int | None = None, fold_rows: int = 0, sight=None):
     """What each robot's camera sees of its candidate markers.
 
     markers: x, y, normal x, normal y (world) and bottom edge above the camera, each (K, R) - candidate
@@ -87,7 +89,10 @@ def see(cam: CameraModel, markers, pose: np.ndarray, occluder_offsets, rng: np.r
     order; the next fold_rows rows are markers of other parts of the track (offline/world/rules.py),
     each tested against every row above it; any rows after them are far padding markers. Returns
     (x, z, visible, distance2), (K, R) each: camera axes (x to the right, z along the optical axis)
-    and squared true distances, units.
+    and squared true distances, units. With ``sight`` (offline/world/imaging/detection_model.py Sight,
+    under every condition but ideal) the measured detection model replaces the range, width and
+    facing limits: each marker in the field of view, facing the camera and not hidden is detected
+    with its measured probability, with its measured x and z errors.
     Works on (K, R) arrays so that comparing each marker with its neighbours along the track slices
     whole contiguous rows.
     """
@@ -104,15 +109,24 @@ def see(cam: CameraModel, markers, pose: np.ndarray, occluder_offsets, rng: np.r
     hx = -half * (nx * c + ny * s)
     front, lo, hi = _image_rectangles(cam, x, z, hx, hz, bottom)
     tan_half = math.tan(math.radians(cam.hfov_deg) / 2.0)
-    visible = front & (z <= cam.max_range) & (lo[0] >= -tan_half) & (hi[0] <= tan_half)
-    visible &= (hi[0] - lo[0]) >= cam.min_width_px / cam.focal_px
+    visible = front & (lo[0] >= -tan_half) & (hi[0] <= tan_half)
     # Facing: cos(angle between the normal and the line to the camera) >= cos(max_facing); n.d, with
     # d from the camera to the marker, is negative when the face looks at the camera.
     n_dot_d = nx * dx + ny * dy
-    cos_max = math.cos(math.radians(cam.max_facing_deg))
-    visible &= (n_dot_d < 0) & (n_dot_d * n_dot_d >= cos_max * cos_max * distance2)
+    visible &= n_dot_d < 0
+    if sight is None:
+        visible &= (z <= cam.max_range) & ((hi[0] - lo[0]) >= cam.min_width_px / cam.focal_px)
+        cos_max = math.cos(math.radians(cam.max_facing_deg))
+        visible &= n_dot_d * n_dot_d >= cos_max * cos_max * distance2
+    else:
+        with np.errstate(divide="ignore", invalid="ignore"):
+            cos_view = -n_dot_d / np.sqrt(distance2)
+        found, x_seen, z_seen = sight.detect(cam.focal_px, x, z, distance2, cos_view, rng)
+        visible &= found
     window_rows = len(z) if window_rows is None else window_rows
     visible &= ~_hidden(lo, hi, z, occluder_offsets, window_rows, fold_rows)
+    if sight is not None:  # the errors after the occlusion test, which compares true depths
+        x, z = x_seen, z_seen
     if cam.dropout > 0:
         visible &= rng.random(visible.shape) >= cam.dropout
     if cam.noise_per_unit > 0:
