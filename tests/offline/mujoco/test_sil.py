@@ -22,16 +22,20 @@ def test_the_pursuit_baseline_finishes_a_short_track_in_the_mujoco_world(tmp_pat
     assert "0x8 Finish %" in capsys.readouterr().out
 
 
-def test_the_physics_moves_the_emulators_base(tmp_path):
+def test_the_physics_moves_the_emulators_base_the_same_every_time(tmp_path):
     from offline.sil.session import SilSession
 
-    with SilSession("pursuit", "0x8", "C", log_dir=tmp_path, world_kind="mujoco", max_cycles=10) as session:
-        result = session.run()
-        body = session.renderer.scene.data.qpos[:2]  # the MuJoCo body's x, y (m)
-        assert np.allclose(session.emulator.pose[:2], body) and abs(body[0]) > 0
-    # Ten cycles at 0.5 units/s along the centre line (y = 0), from the start pose.
-    start_x = result.track.start_pose("C")[0]
-    assert result.path[-1, 1] - start_x > 0.5 and np.abs(result.path[:, 2]).max() < 0.1
+    paths = []
+    for run in range(2):
+        with SilSession("pursuit", "0x8", "L", log_dir=tmp_path / str(run), world_kind="mujoco",
+                        max_cycles=10) as session:
+            paths.append(session.run().path)
+            body = session.renderer.scene.data.qpos[:2]  # the MuJoCo body's x, y (m)
+            assert np.allclose(session.emulator.pose[:2], body) and abs(body[0]) > 0
+    # Ten cycles at 0.5 units/s from the left start, steering back toward the centre line (y = 0).
+    start_x, start_y, _ = session.track.start_pose("L")
+    assert paths[0][-1, 1] - start_x > 0.5 and paths[0][-1, 2] < start_y
+    assert np.array_equal(paths[0], paths[1])
 
 
 def test_without_mujoco_one_line_names_the_extra(monkeypatch, tmp_path, capsys):
