@@ -1,6 +1,6 @@
 """The project's detector against plain OpenCV on frames the project's renderer did not draw.
 
-    python benches/bench_detector_independent.py [--frames 400] [--seed 0]
+    python benches/bench_detector_independent.py [--frames 400] [--seed 0] [--mujoco 60]
 
 A second, independent rendering path (written here, sharing nothing with offline/world/render.py): an
 800 px marker image from cv2.aruco.generateImageMarker on its white pad, warped into a D435 frame by
@@ -13,7 +13,11 @@ On the same frames, side by side: the project's detector (onboard/perception/det
 edge-line corner refinement on), the same without the refinement, and plain OpenCV (ArucoDetector
 with CORNER_REFINE_SUBPIX, solvePnP with SOLVEPNP_IPPE_SQUARE). Printed: detection rate (the right id
 with its position within 20 % + 0.1 m), wrong reports, and the x and z error of the detections, by
-distance and by blur. The figures: docs/perception.md, "On independently rendered frames".
+distance and by blur. With ``--mujoco N``, also N frames of the MuJoCo world (offline/mujoco/, the
+track's markers as textured pads, rendered by MuJoCo's own OpenGL pipeline) from poses along the
+oval, turning at up to 0.6 rad/s during a 25 ms exposure, then defocused, lit and noised as above:
+every marker of the track in front of the camera is scored. The figures: docs/perception.md, "On
+independently rendered frames".
 """
 
 from __future__ import annotations
@@ -183,10 +187,47 @@ def summary(table: dict[str, np.ndarray]) -> str:
             f"/ {np.percentile(x, 95):5.2f} cm  z {np.median(z):5.2f} / {np.percentile(z, 95):5.2f} cm")
 
 
+def mujoco_compare(count: int, seed: int) -> dict[str, tuple[int, int, np.ndarray]]:
+    """Per detector on MuJoCo frames: (markers found at their place, wrong reports, z errors m)."""
+    from offline.mujoco.camera import SceneRenderer
+    from offline.mujoco.scene import TrackScene
+    from offline.world.render import Motion
+    from offline.world.track import build_track
+    from onboard import contract as C
+
+    rng = np.random.default_rng(seed)
+    track = build_track("oval-acw")
+    renderer = SceneRenderer(TrackScene(track, D435_640X480))
+    row = {int(i): j for j, i in enumerate(track.marker_ids)}
+    run = detectors()
+    out = {name: [0, 0, []] for name in run}
+    try:
+        for _ in range(count):
+            i = int(rng.integers(0, len(track.centerline) - 1))
+            step = track.centerline[i + 1] - track.centerline[i]
+            pose = (*(track.centerline[i] + rng.uniform(-0.4, 0.4, 2)), math.atan2(step[1], step[0]))
+            motion = Motion(C.LINEAR_SPEED_UNITS_S, rng.choice([0.0, 0.3, 0.6]), 0.025, 0.0)
+            frame = _degrade(rng, renderer.render_grey(pose, motion=motion).astype(np.float32), 0.0,
+                             math.exp(rng.uniform(math.log(0.5), math.log(1.4))))
+            truth = renderer.marker_centres_camera(pose) * C.UNIT_LENGTH_M
+            for name, detect in run.items():
+                for marker_id, _, z in detect(frame):
+                    j = row.get(marker_id)
+                    if j is None or abs(z - truth[j, 2]) > 0.2 * truth[j, 2] + 0.1:
+                        out[name][1] += 1
+                    else:
+                        out[name][0] += 1
+                        out[name][2].append(abs(z - truth[j, 2]))
+    finally:
+        renderer.close()
+    return {name: (found, wrong, np.array(z)) for name, (found, wrong, z) in out.items()}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--frames", type=int, default=400)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--mujoco", type=int, default=0, help="also this many MuJoCo frames")
     args = parser.parse_args()
     results = compare(args.frames, args.seed)
     print(f"{args.frames} independent frames, seed {args.seed}: detection rate, wrong reports, "
@@ -203,6 +244,11 @@ def main() -> None:
                 z = 100 * np.median(table["z_err_m"][pick][found]) if found.any() else math.nan
                 cells.append(f"{100 * found.mean():5.1f} % z {z:5.2f} cm")
             print(f"  {lo:4.1f}-{hi:4.1f} {unit} (n {int(pick.sum()):3d}): " + " | ".join(cells))
+    if args.mujoco:
+        print(f"{args.mujoco} MuJoCo frames of oval-acw: markers found at their place, wrong ones, z error")
+        for name, (found, wrong, z) in mujoco_compare(args.mujoco, args.seed).items():
+            print(f"  {name:<30} {found:5d} found {wrong:3d} wrong  z median {100 * np.median(z):5.2f} cm, "
+                  f"p95 {100 * np.percentile(z, 95):5.2f} cm")
 
 
 if __name__ == "__main__":

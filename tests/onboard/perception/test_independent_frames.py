@@ -7,6 +7,9 @@ import importlib.util
 from pathlib import Path
 
 import numpy as np
+import pytest
+
+from onboard.errors import ConfigError
 
 BENCH = Path(__file__).resolve().parents[3] / "benches" / "bench_detector_independent.py"
 
@@ -39,3 +42,17 @@ def test_the_detector_is_no_worse_than_plain_opencv_on_independent_frames():
     assert np.median(ours["z_err_m"][both]) <= np.median(plain["z_err_m"][both])
     assert np.median(ours["x_err_m"][both]) <= np.median(plain["x_err_m"][both])
     assert np.percentile(ours["z_err_m"][both], 90) <= np.percentile(plain["z_err_m"][both], 90)
+
+
+def test_the_detector_is_no_worse_than_plain_opencv_on_mujoco_frames():
+    from offline.mujoco.scene import import_mujoco
+
+    try:
+        import_mujoco()  # headless (EGL) before the first import
+    except ConfigError as exc:  # the mujoco extra not installed
+        pytest.skip(f"no MuJoCo: {exc}")
+    results = load_bench().mujoco_compare(6, seed=2)
+    (found, wrong, z), (plain_found, plain_wrong, plain_z) = results["project"], results["plain OpenCV"]
+    assert found >= plain_found >= 20
+    assert wrong <= plain_wrong
+    assert np.median(z) <= np.median(plain_z)
