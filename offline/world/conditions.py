@@ -1,16 +1,28 @@
-"""Named world conditions: the light, the camera, the latency, the base's dynamics and the track's
-placement that an episode runs under.
+"""Named world conditions - the light, the camera, the latency, the base's dynamics and the markers'
+placement an episode runs under - and the simulator's motion under them.
 
 A `Conditions` holds a range (low, high) per parameter; `draw` picks one episode's values (a
-`ConditionSample`). `ideal` is the world without any of these effects (today's simulator and software
-in the loop, exactly); `lab` is the paper's room; `dim` and `bright` the ends of the paper's range of
-light; `random` draws from ranges that cover all of them (domain randomisation during training).
-Every value and its source is in docs/conditions.md, the one table of them.
+`ConditionSample`). `ideal` is the world without any of these effects (the simulator and the software
+in the loop as they are without conditions, exactly); `lab` is the paper's room; `dim` and `bright`
+the ends of the paper's range of light; `random` draws from ranges that cover all of them (domain
+randomisation during training). Every value and its source is in docs/conditions.md, the one table
+of them. Draws: each range uniformly, the multiplicative `gain` and `light` log-uniformly (as many
+episodes below 1 as above); a range with low == high gives that value and still takes its one number
+from the generator, so a sample depends only on the seed and the conditions.
 
-Draws: each range is drawn uniformly, except the multiplicative `gain` and `light`, drawn
-log-uniformly (as many dim episodes below 1 as bright ones above); a range with low == high gives
-that value and still takes its one number from the generator, so a sample depends only on the seed
-and the conditions, never on which ranges happen to be fixed.
+:class:`Dynamics` is how BatchSim (offline/world/sim.py) moves and sees under conditions other than
+ideal (under ideal it moves a unicycle at the constant forward speed, the command taking effect at
+once, and observes the pose it moved to). Each robot draws its own ConditionSample per episode:
+
+- the limiter (when the conditions' ``acceleration_limits``): each step the commanded (v, w) - v the
+  training speed, w the action - goes through kobuki.kinematics limit_acceleration over the step
+  (0.2 s) from the velocity the robot had, as the Kobuki driver ramps it at 50 Hz; the robot moves at
+  the mean of the two, the ramp being linear within a step. Each episode starts from rest;
+- latency: the frame a command is computed from shows the pose ``latency`` before the command lands.
+  The step's arc (closed form, from the step's start pose) is evaluated twice: for the whole step (the
+  true pose: progress and the crash rule) and for step - latency (the capture pose: what the camera
+  sees, so the observation the next command comes from). Latencies are clipped to one step;
+- placement: each marker off by a normal error of the sample's placement_error_m and _deg.
 """
 
 from __future__ import annotations
@@ -19,6 +31,9 @@ from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
+from kobuki.kinematics import limit_acceleration
+from offline.world.rules import STEP_S
+from onboard import contract as C
 from onboard.errors import ConfigError
 
 Range = tuple[float, float]
@@ -115,29 +130,17 @@ IDEAL = Conditions(
     rolling_shutter_ms=point(0.0), glare=point(0.0), latency_ms=point(0.0), placement_error_m=point(0.0),
     placement_error_deg=point(0.0), acceleration_limits=False, lens_distortion=False,
 )
-IDEAL_SAMPLE = ConditionSample(
-    name="ideal", exposure_ms=0.0, gain=1.0, light=1.0, read_noise=0.0, rolling_shutter_ms=0.0, glare=0.0,
-    latency_ms=0.0, placement_error_m=0.0, placement_error_deg=0.0, acceleration_limits=False,
-    lens_distortion=False,
-)
+IDEAL_SAMPLE = IDEAL.draw(np.random.default_rng(0))  # every range fixed: the same sample for any seed
 LAB = Conditions(
     name="lab", exposure_ms=(20.0, 33.0), gain=point(1.0), light=(0.8, 1.25), read_noise=point(2.0),
     rolling_shutter_ms=point(18.0), glare=(0.0, 0.1), latency_ms=(40.0, 100.0),
     placement_error_m=point(0.01), placement_error_deg=point(1.5), acceleration_limits=True,
     lens_distortion=True,
 )
-DIM = Conditions(
-    name="dim", exposure_ms=point(33.0), gain=(2.0, 4.0), light=(0.2, 0.35), read_noise=point(2.0),
-    rolling_shutter_ms=point(18.0), glare=point(0.0), latency_ms=(40.0, 100.0),
-    placement_error_m=point(0.01), placement_error_deg=point(1.5), acceleration_limits=True,
-    lens_distortion=True,
-)
-BRIGHT = Conditions(
-    name="bright", exposure_ms=(8.0, 12.0), gain=point(1.0), light=(3.0, 5.0), read_noise=point(2.0),
-    rolling_shutter_ms=point(18.0), glare=(0.3, 0.8), latency_ms=(30.0, 90.0),
-    placement_error_m=point(0.01), placement_error_deg=point(1.5), acceleration_limits=True,
-    lens_distortion=True,
-)
+# The lab's room at the ends of its light: the same camera, robot and track.
+DIM = replace(LAB, name="dim", exposure_ms=point(33.0), gain=(2.0, 4.0), light=(0.2, 0.35), glare=point(0.0))
+BRIGHT = replace(LAB, name="bright", exposure_ms=(8.0, 12.0), light=(3.0, 5.0), glare=(0.3, 0.8),
+                 latency_ms=(30.0, 90.0))
 RANDOM = Conditions(
     name="random", exposure_ms=(0.0, 33.0), gain=(1.0, 4.0), light=(0.2, 5.0), read_noise=(0.0, 3.0),
     rolling_shutter_ms=(0.0, 20.0), glare=(0.0, 0.8), latency_ms=(0.0, 120.0),
@@ -154,3 +157,88 @@ def conditions(name: str) -> Conditions:
         return CONDITIONS[name]
     except KeyError:
         raise ConfigError(f"unknown conditions {name!r}: choose one of {', '.join(CONDITIONS)}") from None
+
+
+# --- the simulator under conditions ------------------------------------------------------------
+FULL_SPEED_M_S = C.LINEAR_SPEED_UNITS_S * C.UNIT_LENGTH_M
+
+
+def arc(pose: np.ndarray, v_units_s, w_rad_s, dt_s) -> np.ndarray:
+    """The unicycle's poses (N, 3) after dt_s at (v, w) from pose, integrated at the mid heading (the
+    simulator's own rule, exact enough at 0.08 rad per step). Arguments broadcast per robot."""
+    mid_yaw = pose[:, 2] + 0.5 * w_rad_s * dt_s
+    out = np.empty_like(pose)
+    out[:, 0] = pose[:, 0] + v_units_s * dt_s * np.cos(mid_yaw)
+    out[:, 1] = pose[:, 1] + v_units_s * dt_s * np.sin(mid_yaw)
+    out[:, 2] = np.mod(pose[:, 2] + w_rad_s * dt_s + np.pi, 2 * np.pi) - np.pi
+    return out
+
+
+class Dynamics:
+    """Per-robot velocity through the limiter, latency and this episode's ConditionSample."""
+
+    @staticmethod
+    def of(named: str | Conditions, num_envs: int) -> Dynamics | None:
+        """The dynamics of the named (or given) conditions; None for the ideal world (a fixed ideal
+        sample), which the simulator moves and sees as without conditions."""
+        chosen = conditions(named) if isinstance(named, str) else named
+        if chosen.fixed() and chosen.draw(np.random.default_rng(0)).is_ideal:
+            return None
+        return Dynamics(chosen, num_envs)
+
+    def __init__(self, conditions: Conditions, num_envs: int):
+        self.conditions = conditions
+        n = num_envs
+        self.samples: list[ConditionSample] = [IDEAL_SAMPLE] * n
+        self.v_m_s = np.zeros(n)  # the velocity the limiter let through last step
+        self.w_rad_s = np.zeros(n)
+        self.latency_s = np.zeros(n)
+        self.capture_pose = np.zeros((n, 3))  # where each camera was when its newest frame was taken
+
+    def start_episodes(self, rows: np.ndarray, pose: np.ndarray, rng: np.random.Generator) -> None:
+        """New episodes for robots rows (already at their starts): a fresh sample each, at rest."""
+        for row in rows:
+            sample = self.conditions.draw(rng)
+            self.samples[row] = sample
+            self.latency_s[row] = min(sample.latency_s, STEP_S)
+        self.v_m_s[rows] = 0.0
+        self.w_rad_s[rows] = 0.0
+        self.capture_pose[rows] = pose[rows]
+
+    def move(self, pose: np.ndarray, w_rad_s: np.ndarray, moving: np.ndarray | None = None) -> None:
+        """One step: pose (N, 3) becomes the true pose in place, capture_pose the pose latency earlier.
+        Robots not ``moving`` (finished, standing still) are commanded zero."""
+        target_v = np.full(len(pose), FULL_SPEED_M_S)
+        target_w = np.asarray(w_rad_s, dtype=np.float64)
+        if moving is not None:
+            target_v, target_w = np.where(moving, target_v, 0.0), np.where(moving, target_w, 0.0)
+        if self.conditions.acceleration_limits:
+            v, w = limit_acceleration((self.v_m_s, self.w_rad_s), (target_v, target_w), STEP_S)
+            v_mean, w_mean = 0.5 * (self.v_m_s + v), 0.5 * (self.w_rad_s + w)
+        else:
+            v = v_mean = target_v
+            w = w_mean = target_w
+        self.v_m_s, self.w_rad_s = v, w
+        v_units_s = v_mean / C.UNIT_LENGTH_M
+        self.capture_pose[:] = arc(pose, v_units_s, w_mean, STEP_S - self.latency_s)
+        pose[:] = arc(pose, v_units_s, w_mean, STEP_S)
+
+
+def true_distance2(markers, pose: np.ndarray) -> np.ndarray:
+    """Squared distances (K, R) from each robot's pose (R, 3) to its candidate markers (x, y first of
+    ``markers``, (K, R) each), units: the crash rule's, at the true pose."""
+    dx = markers[0] - pose[:, 0].astype(np.float32)
+    dy = markers[1] - pose[:, 1].astype(np.float32)
+    return dx * dx + dy * dy
+
+
+def misplace(xy: np.ndarray, yaw: np.ndarray, rows: np.ndarray, samples: list[ConditionSample],
+             rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """Markers (R, M, 2) xy units and (R, M) yaw rad of robots rows as laid by tape measure: each
+    marker off by a normal error of its episode's placement_error_m (std, in each of x and y) and
+    placement_error_deg (yaw)."""
+    error_units = np.array([samples[r].placement_error_m for r in rows]) / C.UNIT_LENGTH_M
+    error_rad = np.radians([samples[r].placement_error_deg for r in rows])
+    xy = xy + error_units[:, None, None] * rng.standard_normal(xy.shape)
+    yaw = yaw + error_rad[:, None] * rng.standard_normal(yaw.shape)
+    return xy, yaw

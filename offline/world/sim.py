@@ -15,7 +15,7 @@ batch, never a Python loop over robots:
 4. end: finished, crashed or lost (offline/world/rules.py); truncated after max_steps; finished robots
    start their next episode (autoreset) or stand still.
 Under ``conditions`` other than ideal (offline/world/conditions.py) motion, sight and marker placement
-follow offline/world/dynamics.py. Every random draw comes from the simulator's seeded generator.
+follow offline/world/conditions.py. Every random draw comes from the simulator's seeded generator.
 """
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ import numpy as np
 from offline.world.bank import ID_DTYPE, TrackBank, check_sim_arguments, start_codes
 from offline.world.camera import CameraModel, Latency, camera_model, see
 from offline.world.centerline import near_pieces, pairs_passed, project
-from offline.world.dynamics import Dynamics, misplace, true_distance2
+from offline.world.conditions import Dynamics, misplace, true_distance2
 from offline.world.rules import STEP_S, STEP_UNITS, crash_rule, episode_ends
 from offline.world.track import TWO_SEGMENT_SPECS, Track, apply_track_noise, build_track
 from onboard import contract as C

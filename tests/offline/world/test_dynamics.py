@@ -8,8 +8,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from offline.world.conditions import conditions
-from offline.world.dynamics import FULL_SPEED_M_S, Dynamics, arc
+from offline.world.conditions import FULL_SPEED_M_S, Dynamics, arc, conditions
 from offline.world.rules import STEP_S
 from offline.world.sim import BatchSim
 from onboard import contract as C
