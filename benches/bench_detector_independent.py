@@ -10,7 +10,8 @@ size and area-averaged down, over a random textured background; then defocus (Ga
 motion blur of random length and direction, dim or bright light with clipping, and Gaussian noise.
 
 On the same frames, side by side: the project's detector (onboard/perception/detect.py MarkerDetector,
-edge-line corner refinement on), the same without the refinement, and plain OpenCV (ArucoDetector
+edge-line corner refinement on, ids up to 180 as the daemon's on a 90-pair track), the same without
+the refinement, and plain OpenCV (ArucoDetector
 with CORNER_REFINE_SUBPIX, solvePnP with SOLVEPNP_IPPE_SQUARE). Printed: detection rate (the right id
 with its position within 20 % + 0.1 m), wrong reports, and the x and z error of the detections, by
 distance and by blur. With ``--mujoco N``, also N frames of the MuJoCo world (offline/mujoco/, the
@@ -139,8 +140,8 @@ class PlainOpenCV:
 
 def detectors() -> dict:
     """name -> detect(grey) -> [(id, x_m, z_m)]: the project's, without its refinement, plain OpenCV."""
-    def project(refine: bool):
-        detector = MarkerDetector(D435_640X480, refine_edges=refine)
+    def project(refine: bool):  # as build_detector makes it for a 90-pair track: ids up to 180
+        detector = MarkerDetector(D435_640X480, refine_edges=refine, max_id=180)
         return lambda grey: [(d.id, d.x_m, d.z_m) for d in detector.detect(grey)]
 
     return {"project": project(True), "project, no edge refinement": project(False),
@@ -151,7 +152,7 @@ def scenes(count: int, seed: int):
     """count frames: (frame, truth (3,) m, marker id, distance m, blur px), seeded."""
     rng = np.random.default_rng(seed)
     for _ in range(count):
-        marker_id = int(rng.integers(0, 200))
+        marker_id = int(rng.integers(0, 181))  # a 90-pair track's ids
         distance = rng.uniform(*DISTANCE_BINS_M[::len(DISTANCE_BINS_M) - 1])
         blur = rng.choice([0.0, rng.uniform(0, BLUR_BINS_PX[-1])])
         light = math.exp(rng.uniform(math.log(0.35), math.log(1.6)))
@@ -223,14 +224,9 @@ def mujoco_compare(count: int, seed: int) -> dict[str, tuple[int, int, np.ndarra
     return {name: (found, wrong, np.array(z)) for name, (found, wrong, z) in out.items()}
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--frames", type=int, default=400)
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--mujoco", type=int, default=0, help="also this many MuJoCo frames")
-    args = parser.parse_args()
-    results = compare(args.frames, args.seed)
-    print(f"{args.frames} independent frames, seed {args.seed}: detection rate, wrong reports, "
+def print_warped(results, frames: int, seed: int) -> None:
+    """The warped frames' comparison: the whole set, then by distance and by blur."""
+    print(f"{frames} independent frames, seed {seed}: detection rate, wrong reports, "
           "median / p95 error of x and z")
     for name, table in results.items():
         print(f"  {name:<30} {summary(table)}")
@@ -244,6 +240,16 @@ def main() -> None:
                 z = 100 * np.median(table["z_err_m"][pick][found]) if found.any() else math.nan
                 cells.append(f"{100 * found.mean():5.1f} % z {z:5.2f} cm")
             print(f"  {lo:4.1f}-{hi:4.1f} {unit} (n {int(pick.sum()):3d}): " + " | ".join(cells))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--frames", type=int, default=400)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--mujoco", type=int, default=0, help="also this many MuJoCo frames")
+    args = parser.parse_args()
+    if args.frames:
+        print_warped(compare(args.frames, args.seed), args.frames, args.seed)
     if args.mujoco:
         print(f"{args.mujoco} MuJoCo frames of oval-acw: markers found at their place, wrong ones, z error")
         for name, (found, wrong, z) in mujoco_compare(args.mujoco, args.seed).items():

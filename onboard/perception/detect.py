@@ -102,7 +102,7 @@ class MarkerDetector:
         # Candidates smaller than the detections kept are not worth ArUco's time (a third of it).
         params.minMarkerPerimeterRate = 4.0 * self.min_side_px / max(intrinsics.width, intrinsics.height)
         # Bits read from 8 x 8 px per cell of the unwarped marker (OpenCV: 4): blurred and dim markers
-        # decode more often (docs/detection_model.md, "Detector tuning").
+        # decode more often (docs/perception.md, "Detection and pose", step 1).
         params.perspectiveRemovePixelPerCell = 8
         self._dictionary = aruco_dictionary(dictionary)
         self._detector = cv2.aruco.ArucoDetector(self._dictionary, params)
