@@ -20,7 +20,7 @@ conditions (offline/world/conditions.py ConditionSample), in this order:
 5. sensor noise: shot noise (variance SHOT_NOISE_VARIANCE * gain * signal, grey levels squared) plus
    read noise (``read_noise * gain``), then clipped to 0..255 and quantised to uint8 (a pixel
    saturated far beyond white reads 255). Noise is cut from a bank of
-   normal draws made once per camera (seeded), at a per-frame offset drawn from (seed, frame index):
+   normal draws made once per camera (seeded), at a per-frame offset mixed from (seed, frame index):
    the same seed and frame index give the same frame, and drawing 300 k normals per frame is avoided.
 
 Motion blur and rolling shutter (drawn by the renderer): :meth:`ImageFormation.motion` is the
@@ -47,6 +47,7 @@ GLARE_SIGMA_PADS = 0.18  # the highlight's std as a fraction of the pad's side
 GLARE_SPREAD_DEG = 40.0  # a pad's reflection of the lights comes from within +/- this of its normal
 GLARE_LOBE_DEG = 12.0  # and is seen within about this (std) of that direction (estimate)
 _BANK_MARGIN = 64  # the noise bank is this many pixels larger than a frame each way
+_MASK64 = (1 << 64) - 1
 
 
 def blur_length_px(v_units_s, w_rad_s, exposure_s, fx_px, x, z):
@@ -73,6 +74,16 @@ def distortion_maps(intrinsics: Intrinsics) -> tuple[np.ndarray, np.ndarray]:
     return cv2.convertMaps(source.astype(np.float32), None, cv2.CV_16SC2)
 
 
+def bank_offset(seed: int, frame_index: int) -> tuple[int, int]:
+    """The noise bank's (row, column) offset for a frame: a 64-bit mix (splitmix64's finaliser) of
+    the seed and the frame index, a thousand times cheaper than a seeded numpy generator."""
+    x = (int(seed) * 0x9E3779B97F4A7C15 + int(frame_index) * 0xBF58476D1CE4E5B9 + 1) & _MASK64
+    x = ((x ^ (x >> 30)) * 0xBF58476D1CE4E5B9) & _MASK64
+    x = ((x ^ (x >> 27)) * 0x94D049BB133111EB) & _MASK64
+    x ^= x >> 31
+    return x % _BANK_MARGIN, (x >> 16) % _BANK_MARGIN
+
+
 class ImageFormation:
     """One episode's camera: the conditions' light, exposure, gain, glare, lens and noise.
 
@@ -91,6 +102,9 @@ class ImageFormation:
         self.scale = sample.light * sample.gain * sample.exposure_ms / REFERENCE_EXPOSURE_MS
         self.read_std = sample.read_noise * sample.gain
         self.noisy = self.read_std > 0 or sample.exposure_ms > 0
+        # Steps 1 and 4 per grey level: the ink's and the pad's light, times the exposure.
+        reflected = INK_REFLECTANCE + (1.0 - INK_REFLECTANCE) * np.arange(256) / 255.0
+        self._signal_of_grey = (255.0 * self.scale * reflected).astype(np.float32).reshape(1, 256)
         bank_shape = (intrinsics.height + _BANK_MARGIN, intrinsics.width + _BANK_MARGIN)
         self._bank = np.random.default_rng(self.seed).standard_normal(bank_shape, dtype=np.float32)
 
@@ -113,28 +127,25 @@ class ImageFormation:
 
     def expose(self, grey: np.ndarray, renderer, pose, frame_index: int = 0) -> np.ndarray:
         """Steps 1-5 of the module docstring on a rendered pinhole frame (H, W) uint8."""
-        b = INK_REFLECTANCE
-        light = np.multiply(grey, np.float32((1.0 - b) / 255.0), dtype=np.float32)
-        light += np.float32(b)
+        signal = cv2.LUT(grey, self._signal_of_grey)  # steps 1 and 4: float32 grey levels, unclipped
         if self.sample.glare > 0:
-            self._add_glare(light, renderer, pose)
+            self._add_glare(signal, renderer, pose)
         if self._maps is not None:
-            light = cv2.remap(light, *self._maps, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-        signal = light * np.float32(255.0 * self.scale)
+            signal = cv2.remap(signal, *self._maps, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
         if self.noisy:  # a saturated pixel (far over 255) reads 255 whatever its noise
-            signal += self._noise(cv2.min(signal, 255.0), frame_index)
-        np.clip(signal, 0.0, 255.0, out=signal)
-        return (signal + np.float32(0.5)).astype(np.uint8)
+            cv2.add(signal, self._noise(signal, frame_index), dst=signal)
+        cv2.max(signal, 0.0, dst=signal)
+        return cv2.convertScaleAbs(signal)  # rounded, saturated at 255
 
     def _noise(self, signal: np.ndarray, frame_index: int) -> np.ndarray:
         """Shot and read noise for this signal (grey levels), cut from the bank at a seeded offset."""
         h, w = signal.shape
-        dy, dx = np.random.default_rng((self.seed, int(frame_index))).integers(0, _BANK_MARGIN, size=2)
-        variance = signal * np.float32(SHOT_NOISE_VARIANCE * self.sample.gain)
-        variance += np.float32(self.read_std * self.read_std)
-        return cv2.sqrt(variance) * self._bank[dy : dy + h, dx : dx + w]
+        dy, dx = bank_offset(self.seed, frame_index)
+        shot = SHOT_NOISE_VARIANCE * self.sample.gain
+        variance = cv2.addWeighted(cv2.min(signal, 255.0), shot, signal, 0.0, self.read_std * self.read_std)
+        return cv2.multiply(cv2.sqrt(variance), self._bank[dy : dy + h, dx : dx + w])
 
-    def _add_glare(self, light: np.ndarray, renderer, pose) -> None:
+    def _add_glare(self, signal: np.ndarray, renderer, pose) -> None:
         """A Gaussian highlight on every pad in front of the camera that faces it (in place)."""
         m = renderer.markers
         centres = renderer.marker_centres_camera(pose)  # (M, 3) camera axes, units
@@ -146,10 +157,11 @@ class ImageFormation:
         bearing = np.arctan2(-to_marker[:, 1], -to_marker[:, 0])  # from the pad to the camera
         mirror = m.normal_yaw + np.radians(GLARE_SPREAD_DEG) * (np.modf(m.ids * 0.7548777)[0] - 0.5) * 2
         off = np.angle(np.exp(1j * (bearing - mirror)))
-        strength = self.sample.glare * facing**2 * np.exp(-0.5 * (off / np.radians(GLARE_LOBE_DEG)) ** 2)
+        lobe = np.exp(-0.5 * (off / np.radians(GLARE_LOBE_DEG)) ** 2)
+        strength = 255.0 * self.scale * self.sample.glare * facing**2 * lobe  # peak, grey levels
         cam = renderer.intrinsics  # the pinhole camera the frame was drawn with
-        h, w = light.shape
-        for j in np.flatnonzero((centres[:, 2] > 0.2) & (facing > 0) & (strength > 0.01)):
+        h, w = signal.shape
+        for j in np.flatnonzero((centres[:, 2] > 0.2) & (facing > 0) & (strength > 0.5)):
             pad_px = cam.fx * renderer.pad_size_units / centres[j, 2]
             # Where on the pad the highlight sits: fixed per marker id, within the middle of the pad.
             u, v = math.modf(m.ids[j] * 0.6180339)[0] - 0.5, math.modf(m.ids[j] * 0.4142135)[0] - 0.5
@@ -162,4 +174,4 @@ class ImageFormation:
                 continue
             gx = np.exp(-0.5 * ((np.arange(x0, x1) - cx) / sigma) ** 2)
             gy = np.exp(-0.5 * ((np.arange(y0, y1) - cy) / sigma) ** 2)
-            light[y0:y1, x0:x1] += (strength[j] * np.outer(gy, gx)).astype(np.float32)
+            signal[y0:y1, x0:x1] += (strength[j] * np.outer(gy, gx)).astype(np.float32)
