@@ -7,15 +7,17 @@ import json
 import sys
 
 import numpy as np
+import pytest
 
 from offline.mujoco.scene import import_mujoco
 from onboard.cli import main
 
 
-def test_the_pursuit_baseline_finishes_a_short_track_in_the_mujoco_world(tmp_path, capsys):
+@pytest.mark.parametrize("conditions", ["ideal", "lab"])
+def test_the_pursuit_baseline_finishes_a_short_track_in_the_mujoco_world(tmp_path, capsys, conditions):
     out = tmp_path / "sil"
     assert main(["sil", "pursuit", "--track", "0x8", "--start", "C", "--world", "mujoco", "--quiet",
-                 "--out", str(out)]) == 0
+                 "--conditions", conditions, "--out", str(out)]) == 0
     [run] = json.loads((out / "sil-summary.json").read_text())
     assert (run["stop_reason"], run["crashed"], run["progress"]) == ("finish", False, 1.0)
     assert run["cycles"] >= 10  # the finish marker came into reach on the way
