@@ -1,16 +1,17 @@
 """Measure the real detector on rendered frames: the simulator's measured detection model.
 
-    python benches/bench_detection_model.py [--frames 2] [--out docs/detection_model.json]
+    python benches/bench_detection_model.py [--frames 3] [--out docs/detection_model.json]
 
 For every cell of a grid over distance (track units), viewing angle (degrees between the marker's
 normal and the line of sight), horizontal blur length (px) and signal (light x gain x exposure over
 the reference exposure, offline/world/imaging/formation.py) at two gains, renders ``--frames`` frames
 of markers at that distance and angle (three side by side, 17 degrees apart, from 1.5 units on; one
-nearer) at the track's marker heights, through the image formation (ink, exposure with clipping, shot
-and read noise at 2 grey levels times the gain; blur from turning at the rate that smears by the
-cell's length in 25 ms), and runs the daemon's detector (onboard/perception/detect.py MarkerDetector,
-as `build_detector` makes it). Per cell: the fraction of markers detected (the right id within 20 %
-+ 0.1 units of the truth) and the RMS error of x and z of those detections, units.
+nearer) at those of the track's marker heights that fit in the frame at that distance, through the
+image formation (ink, exposure with clipping, shot and read noise at 2 grey levels times the gain;
+blur from turning at the rate that smears by the cell's length in 25 ms), and runs the daemon's
+detector (onboard/perception/detect.py MarkerDetector, as `build_detector` makes it). Per cell: the
+fraction of markers detected (the right id within 20 % + 0.1 units of the truth) and the RMS error
+of x and z of those detections, units.
 
 Writes the table as JSON (docs/detection_model.json, what offline/world/imaging/detection_model.py
 loads) and a readable summary as Markdown beside it (docs/detection_model.md).
@@ -47,6 +48,14 @@ BEARINGS_DEG = (-17.0, 0.0, 17.0)
 ROOT = Path(__file__).resolve().parents[1]
 
 
+def in_frame_heights(distance: float) -> tuple[float, ...]:
+    """The track's marker heights whose whole pad is in the frame at ``distance`` (the camera's own
+    height, 0.3, when none is: the model is of the detector, not of the field of view)."""
+    half_height = distance * (D435_640X480.height / 2.0) / D435_640X480.fy * 0.9
+    fits = tuple(h for h in HEIGHTS_UNITS if abs(h - 0.3) + 0.1 < half_height)
+    return fits or (0.3,)
+
+
 def cell_scene(distance: float, angle_deg: float, rng) -> Markers:
     """Markers at ``distance`` ahead of a robot at the origin looking along +x, each seen at
     ``angle_deg`` off its normal (turned either way at random), at the track's heights."""
@@ -57,7 +66,7 @@ def cell_scene(distance: float, angle_deg: float, rng) -> Markers:
         ids.append(int(rng.integers(1, 180)))
         xy.append((distance * math.cos(b), distance * math.sin(b)))
         yaw.append(b + math.pi + math.radians(angle_deg) * rng.choice([-1.0, 1.0]))
-        height.append(float(rng.choice(HEIGHTS_UNITS)))
+        height.append(float(rng.choice(in_frame_heights(distance))))
     return Markers(np.array(ids), np.array(xy), np.array(yaw), np.array(height))
 
 
@@ -153,7 +162,7 @@ white), gain (noise grows with it). A detection counts when its id is right and 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--frames", type=int, default=2, help="frames per cell (3 markers each, 1 nearer)")
+    parser.add_argument("--frames", type=int, default=3, help="frames per cell (3 markers each, 1 nearer)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", default=str(ROOT / "docs" / "detection_model.json"))
     args = parser.parse_args()

@@ -50,3 +50,17 @@ def test_covered_and_frozen(world):
     dark = camera.latest()
     assert dark.seq == 3 and dark.image.max() < 30
     assert not MarkerDetector(CAMERA_INTRINSICS["d435"]).detect(dark.image)
+
+
+def test_conditions_form_the_frames_and_ideal_leaves_them_as_rendered(world):
+    from offline.world.conditions import CONDITIONS, IDEAL_SAMPLE
+
+    intrinsics = CAMERA_INTRINSICS["d435"]
+    plain = SimCamera(world, intrinsics).latest().image
+    assert np.array_equal(SimCamera(world, intrinsics, conditions=IDEAL_SAMPLE).latest().image, plain)
+    dim = CONDITIONS["dim"].draw(np.random.default_rng(0))
+    first = SimCamera(world, intrinsics, conditions=dim, seed=1).latest().image
+    assert not np.array_equal(first, plain)
+    assert np.array_equal(SimCamera(world, intrinsics, conditions=dim, seed=1).latest().image, first)
+    assert not np.array_equal(SimCamera(world, intrinsics, conditions=dim, seed=2).latest().image, first)
+    assert MarkerDetector(intrinsics).detect(first)  # standing still, the markers still read
