@@ -165,25 +165,13 @@ def _hidden(lo, hi, z, occluder_offsets, k: int, fold_rows: int) -> np.ndarray:
         a_nearer = z[: k - o] < z[o:k]
         hidden[o:k] |= overlap & a_nearer
         hidden[: k - o] |= overlap > a_nearer  # overlap and not a_nearer, in one operation
-    if fold_rows:
-        _hide_fold_back(lo, hi, z, k, fold_rows, hidden)
+    for j in range(k, k + fold_rows):
+        a, b = (slice(None), slice(None, j)), (slice(None), slice(j, j + 1))  # markers above j, and j
+        overlap = _overlap(lo, hi, a, b)
+        a_nearer = z[:j] < z[j]
+        hidden[j] |= (overlap & a_nearer).any(axis=0)
+        hidden[:j] |= overlap > a_nearer
     return hidden
-
-
-def _hide_fold_back(lo, hi, z, k: int, fold_rows: int, hidden: np.ndarray) -> None:
-    """Each fold-back marker in front of the camera (rows k to k + fold_rows) against every row above
-    it, for its robot only: few robots have one there, so only those (row, robot) pairs are compared."""
-    row, robot = np.nonzero(~np.isnan(lo[0, k : k + fold_rows]))
-    row += k
-    rows = k + fold_rows
-    others_lo, others_hi = lo[:, :rows, robot], hi[:, :rows, robot]  # (2, rows, P)
-    own_lo, own_hi = lo[:, row, robot][:, None], hi[:, row, robot][:, None]  # (2, 1, P)
-    horizontal, vertical = (others_lo < own_hi) & (own_lo < others_hi)
-    overlap = horizontal & vertical & (np.arange(rows)[:, None] < row)  # with the rows above it
-    other_nearer = z[:rows, robot] < z[row, robot]
-    hidden[row, robot] |= (overlap & other_nearer).any(axis=0)
-    above, pair = np.nonzero(overlap > other_nearer)  # overlap and not other_nearer: the other hidden
-    hidden[above, robot[pair]] = True
 
 
 def _overlap(lo, hi, a, b) -> np.ndarray:
