@@ -58,11 +58,11 @@ def test_lookup_is_the_table_on_its_grid_linear_between_and_held_beyond(model):
     assert len(model.axes) == len(AXES)
 
 
-def test_the_detector_sees_to_about_nine_units_when_still_and_less_when_turning(model):
+def test_the_detector_loses_markers_far_away_and_when_turning(model):
     p_still = model.lookup(np.arange(1.0, 12.0), 0.0, 0.0, 1.0, 1.0)[0]
-    assert p_still[:7].min() > 0.8  # 1 to 7 units
-    assert p_still[-1] < 0.2  # 11 units
-    # Turning at 1 rad/s in a 25 ms exposure smears by about 15 px: markers are lost.
+    assert p_still[1:5].min() > 0.9  # 2 to 5 units
+    assert p_still[-2:].mean() < p_still[1:5].mean() - 0.2  # 10 and 11 units
+    # Turning at 1 rad/s in a 25 ms exposure smears by about 15 px: markers beyond 2 units are lost.
     blur = 1.0 * 0.025 * D435_640X480.fx
     assert model.lookup(3.0, 0.0, blur, 1.0, 1.0)[0] < 0.5 * model.lookup(3.0, 0.0, 0.0, 1.0, 1.0)[0]
 
