@@ -5,6 +5,9 @@ and skewed by the robot's motion when given a :class:`~offline.world.render.Moti
 :class:`ImageFormation` turns that into the frame a D435 colour sensor gives under one episode's
 conditions (offline/world/conditions.py ConditionSample), in this order:
 
+0. lens distortion: the calibration's (k1, k2, p1, p2, k3) applied to the rendered frame with a
+   remap (each output pixel reads the pinhole image where cv2.undistortPoints puts it), when the
+   conditions ask for it;
 1. scene light: the renderer's grey g (0..255) is the lab's light off paper; black ink reflects
    INK_REFLECTANCE of what the white pad does, so the light reaching the sensor is
    ``b + (1 - b) g / 255`` of a white pad's (b = INK_REFLECTANCE);
@@ -12,12 +15,10 @@ conditions (offline/world/conditions.py ConditionSample), in this order:
    lights (a direction fixed per marker, within GLARE_SPREAD_DEG of its normal; a Gaussian lobe of
    GLARE_LOBE_DEG around it), a Gaussian spot whose peak is ``glare`` times a white pad's light times
    the square of the cosine between the pad's normal and the line of sight;
-3. lens distortion: the calibration's (k1, k2, p1, p2, k3) applied with a remap (each output pixel
-   reads the pinhole image where cv2.undistortPoints puts it), when the conditions ask for it;
-4. exposure: the signal in grey levels is ``255 * light * gain * exposure_ms / REFERENCE_EXPOSURE_MS``
+3. exposure: the signal in grey levels is ``255 * light * gain * exposure_ms / REFERENCE_EXPOSURE_MS``
    times that (a white pad in the lab's light at the reference exposure and gain 1 is full white, as
    the renderer draws it);
-5. sensor noise: shot noise (variance SHOT_NOISE_VARIANCE * gain * signal, grey levels squared) plus
+4. sensor noise: shot noise (variance SHOT_NOISE_VARIANCE * gain * signal, grey levels squared) plus
    read noise (``read_noise * gain``), then clipped to 0..255 and quantised to uint8 (a pixel
    saturated far beyond white reads 255). Noise is cut from a bank of
    normal draws made once per camera (seeded), at a per-frame offset mixed from (seed, frame index):
@@ -104,7 +105,10 @@ class ImageFormation:
         self.noisy = self.read_std > 0 or sample.exposure_ms > 0
         # Steps 1 and 4 per grey level: the ink's and the pad's light, times the exposure.
         reflected = INK_REFLECTANCE + (1.0 - INK_REFLECTANCE) * np.arange(256) / 255.0
-        self._signal_of_grey = (255.0 * self.scale * reflected).astype(np.float32).reshape(1, 256)
+        signal = 255.0 * self.scale * reflected
+        self._signal_of_grey = signal.astype(np.float32).reshape(1, 256)
+        shot = SHOT_NOISE_VARIANCE * sample.gain * np.minimum(signal, 255.0)
+        self._noise_std_of_grey = np.sqrt(shot + self.read_std**2).astype(np.float32).reshape(1, 256)
         bank_shape = (intrinsics.height + _BANK_MARGIN, intrinsics.width + _BANK_MARGIN)
         self._bank = np.random.default_rng(self.seed).standard_normal(bank_shape, dtype=np.float32)
 
@@ -126,24 +130,25 @@ class ImageFormation:
         return self.expose(grey, renderer, pose, frame_index)
 
     def expose(self, grey: np.ndarray, renderer, pose, frame_index: int = 0) -> np.ndarray:
-        """Steps 1-5 of the module docstring on a rendered pinhole frame (H, W) uint8."""
+        """Steps 0-4 of the module docstring on a rendered pinhole frame (H, W) uint8.
+
+        For speed the lens is applied to the rendered grey first (it is geometry, the rest per pixel),
+        the light and exposure and the noise's std are lookup tables of that grey (so the shot noise
+        follows the light before glare, which only brightens small spots), and glare is placed
+        through the lens's projection.
+        """
+        if self._maps is not None:
+            grey = cv2.remap(grey, *self._maps, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
         signal = cv2.LUT(grey, self._signal_of_grey)  # steps 1 and 4: float32 grey levels, unclipped
         if self.sample.glare > 0:
             self._add_glare(signal, renderer, pose)
-        if self._maps is not None:
-            signal = cv2.remap(signal, *self._maps, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
         if self.noisy:  # a saturated pixel (far over 255) reads 255 whatever its noise
-            cv2.add(signal, self._noise(signal, frame_index), dst=signal)
+            h, w = signal.shape
+            dy, dx = bank_offset(self.seed, frame_index)
+            noise = cv2.multiply(cv2.LUT(grey, self._noise_std_of_grey), self._bank[dy : dy + h, dx : dx + w])
+            cv2.add(signal, noise, dst=signal)
         cv2.max(signal, 0.0, dst=signal)
         return cv2.convertScaleAbs(signal)  # rounded, saturated at 255
-
-    def _noise(self, signal: np.ndarray, frame_index: int) -> np.ndarray:
-        """Shot and read noise for this signal (grey levels), cut from the bank at a seeded offset."""
-        h, w = signal.shape
-        dy, dx = bank_offset(self.seed, frame_index)
-        shot = SHOT_NOISE_VARIANCE * self.sample.gain
-        variance = cv2.addWeighted(cv2.min(signal, 255.0), shot, signal, 0.0, self.read_std * self.read_std)
-        return cv2.multiply(cv2.sqrt(variance), self._bank[dy : dy + h, dx : dx + w])
 
     def _add_glare(self, signal: np.ndarray, renderer, pose) -> None:
         """A Gaussian highlight on every pad in front of the camera that faces it (in place)."""
@@ -159,14 +164,17 @@ class ImageFormation:
         off = np.angle(np.exp(1j * (bearing - mirror)))
         lobe = np.exp(-0.5 * (off / np.radians(GLARE_LOBE_DEG)) ** 2)
         strength = 255.0 * self.scale * self.sample.glare * facing**2 * lobe  # peak, grey levels
-        cam = renderer.intrinsics  # the pinhole camera the frame was drawn with
+        lit = np.flatnonzero((centres[:, 2] > 0.2) & (facing > 0) & (strength > 0.5))
+        if not len(lit):
+            return
+        cam = self.intrinsics  # through the lens, where the frame shows each pad
+        at, _ = cv2.projectPoints(centres[lit], np.zeros(3), np.zeros(3), cam.camera_matrix, cam.dist_coeffs)
         h, w = signal.shape
-        for j in np.flatnonzero((centres[:, 2] > 0.2) & (facing > 0) & (strength > 0.5)):
+        for j, (px, py) in zip(lit, at.reshape(-1, 2), strict=True):
             pad_px = cam.fx * renderer.pad_size_units / centres[j, 2]
             # Where on the pad the highlight sits: fixed per marker id, within the middle of the pad.
             u, v = math.modf(m.ids[j] * 0.6180339)[0] - 0.5, math.modf(m.ids[j] * 0.4142135)[0] - 0.5
-            cx = cam.fx * centres[j, 0] / centres[j, 2] + cam.cx + 0.5 * u * pad_px
-            cy = cam.fy * centres[j, 1] / centres[j, 2] + cam.cy + 0.5 * v * pad_px
+            cx, cy = px + 0.5 * u * pad_px, py + 0.5 * v * pad_px
             sigma = max(GLARE_SIGMA_PADS * pad_px, 0.5)
             x0, x1 = max(int(cx - 3 * sigma), 0), min(int(cx + 3 * sigma) + 1, w)
             y0, y1 = max(int(cy - 3 * sigma), 0), min(int(cy + 3 * sigma) + 1, h)
