@@ -32,6 +32,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from offline.world.imaging.kernels import line_kernel, smear_kernel
 from onboard import contract as C
 from onboard.camera.intrinsics import D435_640X480, Intrinsics
 from onboard.perception.detect import aruco_dictionary
@@ -252,7 +253,9 @@ class MarkerRenderer:
         if factor > 1:
             patch = cv2.resize(patch, (x1 - x0, y1 - y0), interpolation=cv2.INTER_AREA)
         if math.hypot(*smear_px) >= _MIN_SMEAR_PX:
-            patch = cv2.filter2D(patch, -1, smear_kernel(*smear_px), borderType=cv2.BORDER_CONSTANT)
+            # Kernels to the nearest eighth of a pixel, cached: markers of one frame smear alike.
+            kernel = smear_kernel(round(smear_px[0] * 8) / 8, round(smear_px[1] * 8) / 8)
+            patch = cv2.filter2D(patch, -1, kernel, borderType=cv2.BORDER_CONSTANT)
         # Outside the texture both channels fall to 0 together: channel 0 is grey premultiplied by coverage.
         # region * (255 - coverage) / 255 rounded (never a tie: 255 is odd), plus grey, saturated at 255.
         region = grey[y0:y1, x0:x1]
@@ -300,7 +303,7 @@ class MarkerRenderer:
         if contrast != 1.0 or brightness != 0.0:
             grey = cv2.convertScaleAbs(grey, alpha=contrast, beta=brightness + 127.5 * (1.0 - contrast))
         if motion_blur_px >= 1.0:
-            grey = cv2.filter2D(grey, -1, _line_kernel(motion_blur_px, motion_blur_angle_deg))
+            grey = cv2.filter2D(grey, -1, line_kernel(motion_blur_px, motion_blur_angle_deg))
         if noise_std > 0:
             rng = np.random.default_rng(seed)
             noisy = grey + rng.standard_normal(grey.shape, dtype=np.float32) * np.float32(noise_std)
@@ -352,39 +355,6 @@ class MarkerRenderer:
         velocity = (ahead - behind) / (2.0 * dt)  # (V, 4, 2) px/s
         row_time = (corners_px[..., 1:] / self.intrinsics.height - 0.5) * motion.readout_s
         return corners_px + velocity * row_time, velocity.mean(axis=1) * motion.exposure_s
-
-def _line_kernel(length_px: float, angle_deg: float) -> np.ndarray:
-    """A normalised linear motion-blur kernel of ``length_px`` pixels at ``angle_deg``."""
-    size = int(math.ceil(length_px)) | 1
-    kernel = np.zeros((size, size), dtype=np.float32)
-    c = size // 2
-    dx, dy = math.cos(math.radians(angle_deg)), -math.sin(math.radians(angle_deg))
-    half = (length_px - 1) / 2.0
-    p0 = (round(c - dx * half), round(c - dy * half))
-    p1 = (round(c + dx * half), round(c + dy * half))
-    cv2.line(kernel, p0, p1, 1.0, thickness=1)
-    return kernel / kernel.sum()
-
-
-def smear_kernel(dx_px: float, dy_px: float) -> np.ndarray:
-    """A normalised kernel averaging along the segment from -(dx, dy) / 2 to (dx, dy) / 2 px.
-
-    Points every quarter pixel along the segment are spread bilinearly over their four neighbours, so
-    the smear has its true sub-pixel length; the kernel is point-symmetric about its centre, so
-    OpenCV's correlation (filter2D) is the convolution.
-    """
-    length = math.hypot(dx_px, dy_px)
-    half_x, half_y = (int(math.ceil(0.5 * abs(d))) + 1 for d in (dx_px, dy_px))
-    kernel = np.zeros((2 * half_y + 1, 2 * half_x + 1), dtype=np.float32)
-    t = np.linspace(-0.5, 0.5, max(2, int(math.ceil(4 * length)) + 1))
-    x, y = half_x + t * dx_px, half_y + t * dy_px
-    x0, y0 = np.floor(x).astype(int), np.floor(y).astype(int)
-    fx, fy = x - x0, y - y0
-    for ox, oy, weight in ((0, 0, (1 - fx) * (1 - fy)), (1, 0, fx * (1 - fy)), (0, 1, (1 - fx) * fy),
-                           (1, 1, fx * fy)):
-        np.add.at(kernel, (y0 + oy, x0 + ox), weight)
-    return kernel / kernel.sum()
-
 
 class TrackRenderer(MarkerRenderer):
     """The synthetic camera of an offline.world.track.Track (its markers, with their heights and noise)."""

@@ -17,7 +17,8 @@ from offline.world.imaging.formation import (
     ImageFormation,
     blur_length_px,
 )
-from offline.world.render import MarkerRenderer, Markers, Motion, smear_kernel
+from offline.world.imaging.kernels import smear_kernel
+from offline.world.render import MarkerRenderer, Markers, Motion
 from onboard.camera.intrinsics import D435_640X480, Intrinsics
 from onboard.perception.detect import MarkerDetector
 
