@@ -30,10 +30,10 @@ DEFAULT_MARKER_SIZE_M = C.MARKER_SIZE_UNITS * C.UNIT_LENGTH_M  # black square ed
 # RMS corner reprojection error above which a pose is refused, px: above what true detections
 # reproject at, below the misreads (docs/perception.md, step 3).
 DEFAULT_MAX_REPROJ_PX = 1.0
-# Shortest marker side kept, px: plain OpenCV's smallest candidates (its minimum perimeter, 3 % of the
-# image width), so the detector finds every marker plain OpenCV does (docs/perception.md, "On
-# independently rendered frames"); ids beyond the track's (max_id) catch the misreads of tiny ones.
-DEFAULT_MIN_SIDE_PX = 5.0
+# Shortest marker side kept, px: smaller markers (seen 11-18 m away) are misread as ids that are on the
+# track often enough to matter; at 8 px the detector still finds more markers than plain OpenCV
+# (docs/perception.md, "On independently rendered frames").
+DEFAULT_MIN_SIDE_PX = 8.0
 
 
 class FrameSizeError(ConfigError, ValueError):
