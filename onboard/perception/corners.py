@@ -11,6 +11,10 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+# The widest search either side of a side, px: enough to reach a near marker's black border from
+# its pad's outline, which ArUco sometimes reports instead (it decodes the same id).
+MAX_HALF_WIDTH_PX = 12.0
+BORDER_CONTRAST = 8.0  # grey levels by which a side's inside must be darker than its outside
 _NEXT = [1, 2, 3, 0]  # corner or side i + 1 of TL TR BR BL
 _PREVIOUS = [3, 0, 1, 2]
 
@@ -51,18 +55,36 @@ def refine_corners_on_edges(
     return refined
 
 
+def dark_inside(grey: np.ndarray, corners: np.ndarray, cells: int) -> np.ndarray:
+    """(K,) whether each quad (K, 4, 2) has a black border just inside its sides: the grey a quarter
+    of a bit cell inside each side's middle is darker, by BORDER_CONTRAST on average, than a quarter
+    cell outside it. A pad's outline left where the refinement could not reach the border fails."""
+    corners = np.asarray(corners, dtype=np.float64).reshape(-1, 4, 2)
+    side = corners[:, _NEXT] - corners
+    length = np.linalg.norm(side, axis=2)
+    outward = np.stack([side[..., 1], -side[..., 0]], axis=-1) / np.maximum(length, 1e-9)[..., None]
+    step = (0.25 * length / cells)[..., None] * outward
+    middle = corners + 0.5 * side
+    points = np.stack([middle - step, middle + step], axis=2).astype(np.float32)  # (K, 4, 2, 2)
+    flat = points.reshape(-1, 1, 2)
+    values = cv2.remap(grey.astype(np.float32), flat[..., 0], flat[..., 1], cv2.INTER_LINEAR,
+                       borderMode=cv2.BORDER_REPLICATE).reshape(points.shape[:3])
+    return (values[..., 1] - values[..., 0]).mean(axis=1) >= BORDER_CONTRAST
+
+
 def _edge_points(grey, quad, cells, reach, along, across):
     """The edge's position on each profile, (K, 4, S, 2) px, and whether it is a real edge (K, 4, S).
 
     Profiles run outward across side i (corner i -> i + 1) at the fractions ``along`` of its length,
-    sampled at ``across`` times a half-width of ``reach`` bit cells (clipped to 0.75..6 px).
+    sampled at ``across`` times a half-width of ``reach`` bit cells (clipped to 0.75 px ..
+    MAX_HALF_WIDTH_PX).
     """
     start, side = quad, quad[:, _NEXT] - quad
     length = np.linalg.norm(side, axis=2)
     unit = side / np.maximum(length, 1e-9)[..., None]
     # TL TR BR BL run clockwise on screen (y down), so (u_y, -u_x) points out of the marker.
     outward = np.stack([unit[..., 1], -unit[..., 0]], axis=-1)
-    half = np.minimum(np.maximum(reach * length / cells, 0.75), 6.0)  # (K, 4) px, clipped
+    half = np.minimum(np.maximum(reach * length / cells, 0.75), MAX_HALF_WIDTH_PX)  # (K, 4) px, clipped
     base = start[:, :, None, :] + along[None, None, :, None] * side[:, :, None, :]  # (K, 4, S, 2)
     offsets = across[None, None, :] * half[..., None]  # (K, 4, T)
     points = base[:, :, :, None, :] + offsets[:, :, None, :, None] * outward[:, :, None, None, :]

@@ -24,7 +24,7 @@ from onboard import contract as C
 from onboard.camera.intrinsics import Intrinsics
 from onboard.config import DaemonConfig
 from onboard.errors import ConfigError
-from onboard.perception.corners import refine_corners_on_edges
+from onboard.perception.corners import dark_inside, refine_corners_on_edges
 
 DEFAULT_MARKER_SIZE_M = C.MARKER_SIZE_UNITS * C.UNIT_LENGTH_M  # black square edge, 0.151 m
 # RMS corner reprojection error above which a pose is refused, px: above what true detections
@@ -138,7 +138,10 @@ class MarkerDetector:
         if not len(ids):
             return [], ids
         if self.refine_edges:
-            corners = refine_corners_on_edges(grey, corners, self._dictionary.markerSize + 2)
+            cells = self._dictionary.markerSize + 2
+            corners = refine_corners_on_edges(grey, corners, cells)
+            keep = dark_inside(grey, corners, cells)  # not a pad's outline
+            corners, ids = corners[keep], ids[keep]
         return list(corners), ids
 
     def solve_pose(self, corners: np.ndarray) -> tuple[np.ndarray, float] | None:
