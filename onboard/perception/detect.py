@@ -30,10 +30,11 @@ DEFAULT_MARKER_SIZE_M = C.MARKER_SIZE_UNITS * C.UNIT_LENGTH_M  # black square ed
 # RMS corner reprojection error above which a pose is refused, px: above what true detections
 # reproject at, below the misreads (docs/perception.md, step 3).
 DEFAULT_MAX_REPROJ_PX = 1.0
-# Shortest marker side kept, px: smaller markers (seen 11-18 m away) are misread as ids that are on the
-# track often enough to matter; at 8 px the detector still finds more markers than plain OpenCV
-# (docs/perception.md, "On independently rendered frames").
-DEFAULT_MIN_SIDE_PX = 8.0
+# Shortest marker side kept, px: smaller markers are misread as ids on the track (seen 11-18 m away at
+# 5 px), and the detections' range stays where the daemon's finish rule expects it (about 9 units: a
+# finish marker seen farther would end a run early); the detector still finds more markers than plain
+# OpenCV (docs/perception.md, "On independently rendered frames").
+DEFAULT_MIN_SIDE_PX = 10.0
 
 
 class FrameSizeError(ConfigError, ValueError):
