@@ -62,8 +62,9 @@ def _rotation(yaw_deg: float, pitch_deg: float, roll_deg: float) -> np.ndarray:
 
 
 def independent_frame(rng: np.random.Generator, marker_id: int, distance_m: float, yaw_deg: float,
-                      blur_px: float, light: float) -> tuple[np.ndarray, np.ndarray]:
-    """One frame (480, 640) grey uint8 and the marker centre's true position (3,) m, camera axes."""
+                      blur_px: float, light: float) -> tuple[np.ndarray, np.ndarray, float]:
+    """One frame (480, 640) grey uint8, the marker centre's true position (3,) m in camera axes, and
+    the black square's shortest side in the frame, px."""
     k = D435_640X480.camera_matrix
     bearing = rng.uniform(-0.35, 0.35)  # within the 55 degree field of view
     t = np.array([distance_m * math.tan(bearing), rng.uniform(-0.1, 0.1) * distance_m, distance_m])
@@ -84,7 +85,9 @@ def independent_frame(rng: np.random.Generator, marker_id: int, distance_m: floa
     cover = cv2.resize(cover, (640, 480), interpolation=cv2.INTER_AREA).astype(np.float32) / 255.0
     frame = _background(rng) * (1.0 - cover) + warped * cover
     frame = _degrade(rng, frame, blur_px, light)
-    return frame, t
+    square = marker_object_points(DEFAULT_MARKER_SIZE_M) @ rotation.T + t
+    corners = (square @ k.T)[:, :2] / (square @ k.T)[:, 2:]
+    return frame, t, float(np.linalg.norm(corners - np.roll(corners, 1, axis=0), axis=1).min())
 
 
 def _background(rng) -> np.ndarray:
@@ -149,15 +152,15 @@ def detectors() -> dict:
 
 
 def scenes(count: int, seed: int):
-    """count frames: (frame, truth (3,) m, marker id, distance m, blur px), seeded."""
+    """count frames: (frame, truth (3,) m, marker id, distance m, blur px, shortest side px), seeded."""
     rng = np.random.default_rng(seed)
     for _ in range(count):
         marker_id = int(rng.integers(0, 181))  # a 90-pair track's ids
         distance = rng.uniform(*DISTANCE_BINS_M[::len(DISTANCE_BINS_M) - 1])
         blur = rng.choice([0.0, rng.uniform(0, BLUR_BINS_PX[-1])])
         light = math.exp(rng.uniform(math.log(0.35), math.log(1.6)))
-        frame, truth = independent_frame(rng, marker_id, distance, rng.uniform(-60, 60), blur, light)
-        yield frame, truth, marker_id, distance, blur
+        frame, truth, side = independent_frame(rng, marker_id, distance, rng.uniform(-60, 60), blur, light)
+        yield frame, truth, marker_id, distance, blur, side
 
 
 def score(found, truth, marker_id) -> tuple[bool, int, float, float]:
@@ -174,10 +177,10 @@ def compare(count: int, seed: int) -> dict[str, dict[str, np.ndarray]]:
     """Per detector: per frame detected, wrong, x and z error, and the frames' distance and blur."""
     run = detectors()
     rows = {name: [] for name in run}
-    for frame, truth, marker_id, distance, blur in scenes(count, seed):
+    for frame, truth, marker_id, distance, blur, side in scenes(count, seed):
         for name, detect in run.items():
-            rows[name].append((*score(detect(frame), truth, marker_id), distance, blur))
-    keys = ("detected", "wrong", "x_err_m", "z_err_m", "distance_m", "blur_px")
+            rows[name].append((*score(detect(frame), truth, marker_id), distance, blur, side))
+    keys = ("detected", "wrong", "x_err_m", "z_err_m", "distance_m", "blur_px", "side_px")
     return {name: dict(zip(keys, np.array(r, dtype=np.float64).T, strict=True)) for name, r in rows.items()}
 
 

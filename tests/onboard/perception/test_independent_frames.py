@@ -9,7 +9,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from onboard.camera.intrinsics import D435_640X480
 from onboard.errors import ConfigError
+from onboard.perception.detect import MarkerDetector
 
 BENCH = Path(__file__).resolve().parents[3] / "benches" / "bench_detector_independent.py"
 
@@ -24,7 +26,8 @@ def load_bench():
 def test_the_independent_frames_are_right_about_the_geometry():
     bench = load_bench()
     rng = np.random.default_rng(1)
-    frame, truth = bench.independent_frame(rng, 7, 0.6, 0.0, 0.0, 1.0)  # 0.6 m away, straight on
+    frame, truth, side = bench.independent_frame(rng, 7, 0.6, 0.0, 0.0, 1.0)  # 0.6 m away, straight on
+    assert side > 140  # 0.151 m at 0.6 m through fx 612 px: 154 px, turned a few degrees
     found = bench.PlainOpenCV().detect(frame)
     assert [i for i, _, _ in found] == [7]
     _, x, z = found[0]
@@ -35,7 +38,10 @@ def test_the_detector_is_no_worse_than_plain_opencv_on_independent_frames():
     bench = load_bench()
     results = bench.compare(60, seed=3)
     ours, plain = results["project"], results["plain OpenCV"]
-    assert ours["detected"].sum() >= plain["detected"].sum()
+    # Markers under the detector's 10 px minimum side it leaves out by design (far misreads, and the
+    # finish rule's range); of the others it finds at least as many as plain OpenCV.
+    kept = ours["side_px"] >= MarkerDetector(D435_640X480).min_side_px
+    assert ours["detected"][kept].sum() >= plain["detected"][kept].sum()
     assert ours["wrong"].sum() <= plain["wrong"].sum()
     both = (ours["detected"] > 0) & (plain["detected"] > 0)
     assert both.sum() >= 30
