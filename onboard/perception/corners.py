@@ -13,7 +13,7 @@ import numpy as np
 
 # The widest search either side of a side, px: enough to reach a near marker's black border from
 # its pad's outline, which ArUco sometimes reports instead (it decodes the same id).
-MAX_HALF_WIDTH_PX = 12.0
+MAX_HALF_WIDTH_PX = 20.0
 BORDER_CONTRAST = 8.0  # grey levels by which a side's inside must be darker than its outside
 _NEXT = [1, 2, 3, 0]  # corner or side i + 1 of TL TR BR BL
 _PREVIOUS = [3, 0, 1, 2]
