@@ -313,14 +313,17 @@ class KobukiDriver:
             self._refused_firmware = firmware if refused else None
             if refused:
                 self.stop()
-            self._firmware_seen.set()
-        if self._firmware_seen.is_set():  # kobuki_core: the limited command goes out after every packet
+        if firmware is not None or self._firmware_seen.is_set():
+            # kobuki_core: the limited command goes out after every packet
             with self._state_lock:
                 self._run_limiter(now)
             self._send_command()
-        # Published last: whoever waits for this packet (the software in the loop) finds its answer sent.
+        # Published after the answer is sent: whoever waits for this packet (the software in the loop)
+        # finds its answer sent; and open() returns only once the firmware's record can be read.
         for name, record in records.items():
             self._latest[name] = (record, now)
+        if firmware is not None:
+            self._firmware_seen.set()
 
     # ---- the I/O thread ------------------------------------------------------------------------------
 
