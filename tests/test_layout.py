@@ -91,7 +91,8 @@ def test_nothing_imports_a_command_module():
 
 
 def test_no_module_is_over_the_line_limit():
-    long = {str(p.relative_to(ROOT)): n for p in modules() if (n := len(p.read_text().splitlines())) > MAX_MODULE_LINES}
+    lines = {str(p.relative_to(ROOT)): len(p.read_text().splitlines()) for p in modules()}
+    long = {name: n for name, n in lines.items() if n > MAX_MODULE_LINES}
     assert {k: v for k, v in long.items() if k not in LONG_MODULES} == {}
 
 
