@@ -205,6 +205,18 @@ class Dynamics:
         self.w_rad_s[rows] = 0.0
         self.capture_pose[rows] = pose[rows]
 
+    def sight(self, rows):
+        """The measured detector's view (offline/world/imaging/detection_model.py) for robots rows this
+        step: their episodes' exposure, light and gain, and the velocity during the exposure; None
+        where no robot's camera has an exposure to model."""
+        from offline.world.imaging.detection_model import Sight  # the measured table loads only here
+
+        robots = np.arange(len(self.samples))[rows]
+        if not any(self.samples[r].exposure_ms > 0 for r in robots):
+            return None  # an ideal camera (no exposure modelled): the geometric limits, as in the ideal world
+        v_units_s = self.v_m_s[rows] / C.UNIT_LENGTH_M
+        return Sight.of([self.samples[r] for r in robots], v_units_s, self.w_rad_s[rows])
+
     def move(self, pose: np.ndarray, w_rad_s: np.ndarray, moving: np.ndarray | None = None) -> None:
         """One step: pose (N, 3) becomes the true pose in place, capture_pose the pose latency earlier.
         Robots not ``moving`` (finished, standing still) are commanded zero."""

@@ -371,15 +371,15 @@ class BatchSim:
 
     # --- camera -----------------------------------------------------------------------------------
     def _detect(self, rows):
-        """What each camera sees: (ids, x, z, valid) (R, K) in camera axes, and the squared true
-        distances (K, R) to the markers that exist for the robot, from its true pose."""
+        """What each camera sees: (ids, x, z, valid) (R, K), camera axes; true squared distances (K, R)."""
         *markers, ids = self._candidates(rows)
         pose = self._seen[rows].astype(np.float32)
         bank = self._bank
         # Only the fold-back rows some robot has a marker in now: the others are padding for all.
         fold_rows = int(bank.fold_count.take(self._piece[rows]).max(initial=0)) if bank.fold_rows else 0
+        sight = self._dynamics and self._dynamics.sight(rows)  # under conditions: the measured detector
         x, z, visible, distance2 = see(self.camera, markers, pose, bank.occlusion_offsets, self.rng,
-                                       bank.window, fold_rows)
+                                       bank.window, fold_rows, sight)
         if self._dynamics is not None:  # the camera saw the capture pose; the crash rule takes the true one
             distance2 = true_distance2(markers, self._pose[rows])
         return ids.T, x.T, z.T, visible.T, distance2
