@@ -194,6 +194,10 @@ class Dynamics:
         self.w_rad_s = np.zeros(n)
         self.latency_s = np.zeros(n)
         self.capture_pose = np.zeros((n, 3))  # where each camera was when its newest frame was taken
+        # The samples' camera values as arrays, so that a step reads them without a loop over robots.
+        self.exposure_ms = np.full(n, IDEAL_SAMPLE.exposure_ms)
+        self.gain = np.full(n, IDEAL_SAMPLE.gain)
+        self.light = np.full(n, IDEAL_SAMPLE.light)
 
     def start_episodes(self, rows: np.ndarray, pose: np.ndarray, rng: np.random.Generator) -> None:
         """New episodes for robots rows (already at their starts): a fresh sample each, at rest."""
@@ -201,6 +205,9 @@ class Dynamics:
             sample = self.conditions.draw(rng)
             self.samples[row] = sample
             self.latency_s[row] = min(sample.latency_s, STEP_S)
+            self.exposure_ms[row] = sample.exposure_ms
+            self.gain[row] = sample.gain
+            self.light[row] = sample.light
         self.v_m_s[rows] = 0.0
         self.w_rad_s[rows] = 0.0
         self.capture_pose[rows] = pose[rows]
@@ -211,11 +218,11 @@ class Dynamics:
         where no robot's camera has an exposure to model."""
         from offline.world.imaging.detection_model import Sight  # the measured table loads only here
 
-        robots = np.arange(len(self.samples))[rows]
-        if not any(self.samples[r].exposure_ms > 0 for r in robots):
+        exposure_ms = self.exposure_ms[rows]
+        if not (exposure_ms > 0).any():
             return None  # an ideal camera (no exposure modelled): the geometric limits, as in the ideal world
-        v_units_s = self.v_m_s[rows] / C.UNIT_LENGTH_M
-        return Sight.of([self.samples[r] for r in robots], v_units_s, self.w_rad_s[rows])
+        return Sight.of_arrays(exposure_ms, self.gain[rows], self.light[rows],
+                               self.v_m_s[rows] / C.UNIT_LENGTH_M, self.w_rad_s[rows])
 
     def move(self, pose: np.ndarray, w_rad_s: np.ndarray, moving: np.ndarray | None = None) -> None:
         """One step: pose (N, 3) becomes the true pose in place, capture_pose the pose latency earlier.

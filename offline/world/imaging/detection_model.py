@@ -102,12 +102,18 @@ class Sight:
     @classmethod
     def of(cls, samples, v_units_s, w_rad_s, model: DetectionModel | None = None) -> Sight:
         """From each robot's ConditionSample (offline/world/conditions.py) and its (v, w) this step."""
-        exposure_ms = np.array([s.exposure_ms for s in samples], dtype=np.float64)
-        gain = np.array([s.gain for s in samples], dtype=np.float64)
-        light = np.array([s.light for s in samples], dtype=np.float64)
+        exposure_ms, gain, light = (np.array([getattr(s, name) for s in samples], dtype=np.float64)
+                                    for name in ("exposure_ms", "gain", "light"))
+        return cls.of_arrays(exposure_ms, gain, light, v_units_s, w_rad_s, model)
+
+    @classmethod
+    def of_arrays(cls, exposure_ms, gain, light, v_units_s, w_rad_s,
+                  model: DetectionModel | None = None) -> Sight:
+        """From per-robot (R,) arrays of the samples' exposure (ms), gain and light, and (v, w)."""
+        exposure_ms = np.asarray(exposure_ms, dtype=np.float64)
         return cls(model or DetectionModel.load(), np.asarray(v_units_s, dtype=np.float64),
                    np.asarray(w_rad_s, dtype=np.float64), exposure_ms / 1000.0,
-                   light * gain * exposure_ms / REFERENCE_EXPOSURE_MS, gain)
+                   light * gain * exposure_ms / REFERENCE_EXPOSURE_MS, np.asarray(gain, dtype=np.float64))
 
     def detect(self, focal_px: float, x, z, distance2, cos_view, rng: np.random.Generator):
         """Which of the (K, R) candidates the detector finds, and their noisy x, z (units).
