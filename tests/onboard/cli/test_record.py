@@ -123,16 +123,6 @@ def five_hz_recording(tmp_path, start_line_frames):
     return make
 
 
-@pytest.fixture
-def emulator():
-    from kobuki.emulator import KobukiEmulator
-
-    emu = KobukiEmulator()
-    emu.start()
-    yield emu
-    emu.close()
-
-
 def test_a_recording_runs_through_racer_onboard_to_its_end(tmp_path, five_hz_recording, emulator):
     recording = five_hz_recording(15)  # 3 s
     config = tmp_path / "racer.toml"

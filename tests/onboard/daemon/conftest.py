@@ -57,16 +57,6 @@ def detector():
 
 
 @pytest.fixture
-def emulator():
-    from kobuki.emulator import KobukiEmulator
-
-    emu = KobukiEmulator()
-    emu.start()
-    yield emu
-    emu.close()
-
-
-@pytest.fixture
 def driver(emulator):
     from kobuki.driver import KobukiDriver
 
