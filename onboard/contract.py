@@ -57,11 +57,29 @@ DQN_ANGULAR_VELOCITIES = (0.2, -0.2)
 TD3_MAX_ANGULAR_VELOCITY = 0.4
 _DQN_TABLE_RAD_S = np.asarray(DQN_ANGULAR_VELOCITIES)  # made once: the single env calls this per step
 
+# Racing (contract version 2): TD3 actions (a_w, a_v) in [-1, 1]^2 -> w = a_w * RACE_MAX_ANGULAR_VELOCITY and
+# v = (a_v + 1) / 2 * RACE_MAX_SPEED_UNITS_S, so -1 stops and +1 is the Kobuki's cap.
+KOBUKI_MAX_SPEED_M_S = 0.7  # the Kobuki's translational cap, m/s
+RACE_MAX_SPEED_UNITS_S = KOBUKI_MAX_SPEED_M_S / UNIT_LENGTH_M  # 0.8235 units/s
+# Twice the paper's TD3 cap: room to correct at 0.7 m/s, reached within two 5 Hz cycles by kobuki_core's
+# 3.5 rad/s^2 limiter, well inside the gyro's 110 deg/s. Turning faster only blurs the markers away: at
+# 0.8 rad/s and a 25 ms exposure the image sweeps about 12 px, where the measured detector
+# (docs/detection_model.md) sees nothing beyond 2 units.
+RACE_MAX_ANGULAR_VELOCITY = 0.8  # rad/s
+
 
 def td3_angular_velocity(actions, max_rad_s: float = TD3_MAX_ANGULAR_VELOCITY) -> np.ndarray:
     """TD3 normalised actions (N,), clipped to [-1, 1] -> angular velocity (N,) rad/s."""
     a = np.asarray(actions, dtype=np.float64)
     return np.minimum(np.maximum(a, -1.0), 1.0) * max_rad_s  # np.clip, without its overhead
+
+
+def race_speeds(
+    actions, max_rad_s: float = RACE_MAX_ANGULAR_VELOCITY, max_speed_units_s: float = RACE_MAX_SPEED_UNITS_S
+) -> tuple[np.ndarray, np.ndarray]:
+    """Racing actions (N, 2), clipped to [-1, 1] -> (angular velocity (N,) rad/s, speed (N,) units/s)."""
+    a = np.minimum(np.maximum(np.asarray(actions, dtype=np.float64), -1.0), 1.0)
+    return a[:, 0] * max_rad_s, (a[:, 1] + 1.0) * (0.5 * max_speed_units_s)
 
 
 def dqn_angular_velocity(indices, table_rad_s=_DQN_TABLE_RAD_S) -> np.ndarray:
@@ -85,19 +103,23 @@ def software_version() -> str:
 # (onboard/control/policy.py) refuses a file whose observation contract differs from the one above, and takes
 # the action mapping and the speeds from the file, so a policy always drives as it was trained.
 
+CONTRACT_VERSION = 2  # the newest policy-file contract this runtime speaks; a file without the key is 1
 CONTRACT_KEYS = (
     "algorithm",  # "td3" | "dqn"
     "obs_version",  # OBS_VERSION the policy reads
     "marker_count",  # MARKER_COUNT
     "pad_x",  # PAD_X, units
     "pad_z",  # PAD_Z, units
-    "action_mapping",  # JSON: {"kind": "scale", "max_rad_s": 0.4} or {"kind": "table", "rad_s": [...]}
-    "linear_speed_units_s",  # forward speed during training, units/s
+    # JSON: {"kind": "scale", "max_rad_s": 0.4}, {"kind": "table", "rad_s": [...]} or, version 2 only,
+    # {"kind": "race", "max_rad_s": 0.8} (the speed column scales linear_speed_units_s; race_speeds)
+    "action_mapping",
+    "linear_speed_units_s",  # forward speed during training, units/s; a racing policy's speed cap
     "control_rate_hz",  # policy steps per second during training
     "unit_length_m",  # metres per track unit
 )
 INPUT_NAME = "obs"  # float32 [batch, OBS_SIZE]
-OUTPUT_NAMES = {"td3": "action", "dqn": "q_values"}  # [batch, 1] in [-1, 1] / [batch, len(table)]
+# "contract_version" (optional, "2"): the policy sets its own speed through a "race" action mapping.
+OUTPUT_NAMES = {"td3": "action", "dqn": "q_values"}  # [batch, 1 or 2] in [-1, 1] / [batch, len(table)]
 
 
 @dataclass(frozen=True)
@@ -105,8 +127,10 @@ class PolicyContract:
     """What a policy reads, what its output means and how fast it was trained to drive.
 
     ``max_angular_velocity_rad_s`` scales a TD3 action in [-1, 1] (and bounds the pursuit baseline);
-    ``angular_velocities_rad_s`` maps a DQN action index to rad/s. ``metadata`` is the file's raw
-    metadata_props (training preset, noise, seed, software version and anything else it carries).
+    ``angular_velocities_rad_s`` maps a DQN action index to rad/s. ``learned_speed`` (contract version 2,
+    TD3 only) makes the action (N, 2): steering and speed (``race_speeds``), the speed up to
+    ``linear_speed_units_s``. ``metadata`` is the file's raw metadata_props (training preset, noise, seed,
+    software version and anything else it carries).
     """
 
     algorithm: str
@@ -119,7 +143,34 @@ class PolicyContract:
     marker_count: int = MARKER_COUNT
     pad_x: float = PAD_X
     pad_z: float = PAD_Z
+    learned_speed: bool = False
     metadata: dict[str, str] = field(default_factory=dict, compare=False)
+
+    @property
+    def contract_version(self) -> int:
+        return 2 if self.learned_speed else 1
+
+    @property
+    def output_width(self) -> int:
+        """Columns of the policy's output: 1 (TD3 steering), 2 (racing) or the DQN table's length."""
+        if self.algorithm == "dqn":
+            return len(self.angular_velocities_rad_s)
+        return 2 if self.learned_speed else 1
+
+    def speeds(self, outputs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The policy's raw outputs (N, output_width) -> (angular velocity (N,) rad/s, speed (N,) units/s).
+
+        The one mapping from a policy's output to a command, for the simulator, the SIL and the robot. A
+        policy without ``learned_speed`` drives at its constant ``linear_speed_units_s``.
+        """
+        out = np.asarray(outputs)
+        if self.learned_speed:
+            return race_speeds(out, self.max_angular_velocity_rad_s, self.linear_speed_units_s)
+        if self.algorithm == "dqn":
+            w = dqn_angular_velocity(np.argmax(out, axis=1), self.angular_velocities_rad_s)
+        else:
+            w = td3_angular_velocity(out[:, 0], self.max_angular_velocity_rad_s)
+        return w, np.full(w.shape, self.linear_speed_units_s)
 
     @property
     def linear_speed_m_s(self) -> float:
@@ -129,7 +180,8 @@ class PolicyContract:
     def action_mapping(self) -> dict:
         if self.algorithm == "dqn":
             return {"kind": "table", "rad_s": list(self.angular_velocities_rad_s)}
-        return {"kind": "scale", "max_rad_s": self.max_angular_velocity_rad_s}
+        kind = "race" if self.learned_speed else "scale"
+        return {"kind": kind, "max_rad_s": self.max_angular_velocity_rad_s}
 
 
 def encode_contract(contract: PolicyContract, **training) -> dict[str, str]:
@@ -148,6 +200,8 @@ def encode_contract(contract: PolicyContract, **training) -> dict[str, str]:
         "control_rate_hz": repr(float(contract.control_rate_hz)),
         "unit_length_m": repr(float(contract.unit_length_m)),
     }
+    if contract.contract_version > 1:
+        props["contract_version"] = str(contract.contract_version)
     for key, value in training.items():
         props[key] = value if isinstance(value, str) else json.dumps(value, sort_keys=True)
     return props
@@ -156,8 +210,9 @@ def encode_contract(contract: PolicyContract, **training) -> dict[str, str]:
 def parse_contract(metadata: dict[str, str], *, source: str = "policy") -> PolicyContract:
     """Read and check a policy file's metadata against the contract this code speaks.
 
-    Raises ConfigError with one line naming the first problem: a missing key, an unknown algorithm,
-    another observation version, marker count or padding, or a malformed action mapping.
+    Raises ConfigError with one line naming the first problem: a missing key, a newer contract version,
+    an unknown algorithm, another observation version, marker count or padding, or a malformed action
+    mapping.
     """
     missing = [k for k in CONTRACT_KEYS if k not in metadata]
     if missing:
@@ -169,6 +224,9 @@ def parse_contract(metadata: dict[str, str], *, source: str = "policy") -> Polic
         except ValueError:
             raise ConfigError(f"{source}: metadata {key}={metadata[key]!r} is not a valid number") from None
 
+    version = number("contract_version", int) if "contract_version" in metadata else 1
+    if not 1 <= version <= CONTRACT_VERSION:
+        raise ConfigError(f"{source}: contract_version {version}, this runtime speaks 1-{CONTRACT_VERSION}")
     algorithm = metadata["algorithm"]
     if algorithm not in OUTPUT_NAMES:
         raise ConfigError(f"{source}: unknown algorithm {algorithm!r} (this runtime runs td3 or dqn)")
@@ -180,7 +238,7 @@ def parse_contract(metadata: dict[str, str], *, source: str = "policy") -> Polic
     try:
         mapping = json.loads(metadata["action_mapping"])
         if algorithm == "td3":
-            if mapping["kind"] != "scale":
+            if mapping["kind"] not in (("scale", "race") if version >= 2 else ("scale",)):
                 raise ValueError
             max_w, table = float(mapping["max_rad_s"]), DQN_ANGULAR_VELOCITIES
         else:
@@ -199,6 +257,7 @@ def parse_contract(metadata: dict[str, str], *, source: str = "policy") -> Polic
         algorithm=algorithm,
         max_angular_velocity_rad_s=max_w,
         angular_velocities_rad_s=table,
+        learned_speed=algorithm == "td3" and mapping["kind"] == "race",
         metadata=dict(metadata),
         **rates,
     )

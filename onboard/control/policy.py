@@ -5,7 +5,8 @@ simulated tables measure the code path the robot runs. No torch here: onnxruntim
 
 A policy file is an ONNX model with one input ``obs`` float32 [batch, 12] (the raw observation of
 onboard/perception/state.py; any scaling lives inside the model) and one output, ``action`` [batch, 1] in
-[-1, 1] (TD3) or ``q_values`` [batch, len(table)] (DQN), with the contract in its metadata_props
+[-1, 1] (TD3; [batch, 2], steering and speed, for a racing policy of contract version 2) or
+``q_values`` [batch, len(table)] (DQN), with the contract in its metadata_props
 (onboard/contract.py). A file whose contract or shapes this runtime does not speak is refused with a
 ConfigError before anything moves.
 """
@@ -64,7 +65,7 @@ class Policy:
         _check_shape(where, C.INPUT_NAME, obs.shape, C.OBS_SIZE)
         algorithm = self.contract.algorithm
         name = C.OUTPUT_NAMES[algorithm]
-        width = 1 if algorithm == "td3" else len(self.contract.angular_velocities_rad_s)
+        width = self.contract.output_width
         matching = [o for o in outputs if o.name == name]
         if not matching:
             raise ConfigError(
@@ -82,10 +83,11 @@ class Policy:
 
     def act(self, state: np.ndarray, theta: np.ndarray | None = None, has_pair=None) -> np.ndarray:
         """Angular velocity, rad/s, (N,) float64: TD3 a * max; DQN the table entry of argmax Q."""
-        out = self.outputs(state)
-        if self.contract.algorithm == "td3":
-            return C.td3_angular_velocity(out[:, 0], self.contract.max_angular_velocity_rad_s)
-        return C.dqn_angular_velocity(np.argmax(out, axis=1), self.contract.angular_velocities_rad_s)
+        return self.command(state, theta, has_pair)[0]
+
+    def command(self, state: np.ndarray, theta=None, has_pair=None) -> tuple[np.ndarray, np.ndarray]:
+        """(angular velocity (N,) rad/s, linear speed (N,) units/s): the contract's mapping of the output."""
+        return self.contract.speeds(self.outputs(state))
 
 
 class PursuitPolicy:
