@@ -8,6 +8,7 @@ from pathlib import Path
 
 from offline.learning.evaluate import NOISE_SETTINGS, EvaluationSetting, evaluate, markdown, suite_names
 from offline.tools.arguments import accept_track_specs
+from onboard.daemon.speeds import episode_cycles
 from onboard.errors import ConfigError
 
 
@@ -29,11 +30,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--conditions", default="ideal", metavar="NAME",
                         help="world conditions: ideal (default), lab, dim, bright or random "
                              "(docs/conditions.md)")
+    parser.add_argument("--speed-scale", type=float, default=1.0, metavar="S",
+                        help="v and w x S, as the robot's drive.speed_scale (default 1: the training speed)")
     parser.add_argument("--width", type=float, default=2.0, help="track width, units (default 2)")
     parser.add_argument("--runs", type=int, metavar="N",
                         help="runs per track and start (default: segments 1, oval 30, stress 3, track 10)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the whole evaluation (default 0)")
-    parser.add_argument("--max-steps", type=int, default=2000, help="episode step limit (default 2000)")
+    parser.add_argument("--max-steps", type=int, metavar="N",
+                        help="episode step limit (default 2000 / speed scale: 2000 at the training speed)")
     parser.add_argument("--json", type=Path, metavar="OUT", help="write the results as JSON")
     parser.add_argument("--markdown", type=Path, metavar="OUT", help="write the tables as markdown")
 
@@ -42,6 +46,8 @@ def run(args: argparse.Namespace) -> int:
     from offline.world.conditions import conditions
 
     conditions(args.conditions)  # an unknown name fails before anything runs
+    if not 0.0 < args.speed_scale <= 2.0:
+        raise ConfigError(f"--speed-scale must lie in (0, 2], as drive.speed_scale, got {args.speed_scale}")
     if args.runs is not None and args.runs < 1:
         raise ConfigError("--runs must be at least 1")
     for name, value in (("--detection-noise", args.detection_noise), ("--dropout", args.dropout)):
@@ -55,8 +61,10 @@ def run(args: argparse.Namespace) -> int:
             parse_spec(spec)  # a bad spec fails before anything runs
         suites.append("track")
     condition = EvaluationSetting(args.camera, args.detection_noise, args.dropout, args.width)
+    max_steps = args.max_steps or episode_cycles(args.speed_scale)
     result = evaluate(args.policy, suites=suites, tracks=args.track, noise=args.noise, condition=condition,
-                      runs=args.runs, seed=args.seed, max_steps=args.max_steps, conditions=args.conditions)
+                      runs=args.runs, seed=args.seed, max_steps=max_steps, conditions=args.conditions,
+                      speed_scale=args.speed_scale)
     text = markdown(result)
     print(text)
     if args.json:

@@ -45,13 +45,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--speed-scale", type=float, default=1.0, metavar="S",
                         help="deployment / training speed, as the daemon's drive.speed_scale (default 1)")
     parser.add_argument("--max-cycles", type=int, default=None, metavar="N",
-                        help="end a run after N control cycles (default 2000, the simulator's truncation)")
+                        help="end a run after N control cycles (default 2000 / speed scale, the simulator's "
+                             "truncation)")
     parser.add_argument("--out", default="runs/sil", metavar="DIR",
                         help="field logs and results (default runs/sil)")
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
     parser.add_argument("--compare-sim", action="store_true",
                         help="also run the same tracks, starts and runs in the simulator (racer evaluate's "
-                             "batch, same camera and track noise) and print both side by side")
+                             "batch, same camera, track noise, conditions and speed scale) and print both "
+                             "side by side")
 
 
 def _parse_starts(values: list[str]) -> list[str]:
@@ -72,6 +74,8 @@ def run(args: argparse.Namespace) -> int:
 
     if args.runs < 1:
         raise ConfigError("--runs must be at least 1")
+    if not 0.0 < args.speed_scale <= 2.0:
+        raise ConfigError(f"--speed-scale must lie in (0, 2], as drive.speed_scale, got {args.speed_scale}")
     starts = _parse_starts(args.start)
     # Every mistake fails before anything runs: the policy file, each track spec.
     load_policy(args.policy)
@@ -97,7 +101,8 @@ def run(args: argparse.Namespace) -> int:
         from offline.sil.compare import compare_with_simulator, comparison_table
 
         rows = compare_with_simulator(args.policy, results, noise=args.noise, camera=args.camera,
-                                      seed=args.seed, max_cycles=args.max_cycles)
+                                      seed=args.seed, max_cycles=args.max_cycles, conditions=args.conditions,
+                                      speed_scale=args.speed_scale)
         (out / "sim-comparison.json").write_text(json.dumps(rows, indent=2) + "\n")
         print()
         print(report.text_table(*comparison_table(rows)))

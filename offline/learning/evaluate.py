@@ -117,9 +117,10 @@ def turn_direction(spec: str) -> str:
 
 
 def run_batch(policy, episodes: list[Episode], *, noise: bool, condition: EvaluationSetting, seed: int,
-              max_steps: int, desc: str = "", conditions: str = "ideal") -> list[dict]:
-    """Run all episodes at once under the named world conditions (offline/world/conditions.py); one
-    dict per episode with its outcome and per-step sums."""
+              max_steps: int, desc: str = "", conditions: str = "ideal",
+              speed_scale: float = 1.0) -> list[dict]:
+    """Run all episodes at once under the named world conditions (offline/world/conditions.py) with v
+    and w x speed_scale; one dict per episode with its outcome and per-step sums."""
     from tqdm import tqdm
 
     from offline.world.sim import BatchSim
@@ -128,7 +129,7 @@ def run_batch(policy, episodes: list[Episode], *, noise: bool, condition: Evalua
     sim = BatchSim(
         n, tracks=[e.spec for e in episodes], starts=[e.start for e in episodes], track_noise=noise,
         camera=camera_for(condition), width=condition.width, max_steps=max_steps, seed=seed,
-        autoreset=False, conditions=conditions,
+        autoreset=False, conditions=conditions, speed_scale=speed_scale,
     )
     obs = sim.reset(seed=seed)
     has_pair, theta = sim.observed_pair()
@@ -217,6 +218,7 @@ class Batches:
     max_steps: int
     seed: int
     conditions: str = "ideal"  # the world conditions of every batch (offline/world/conditions.py)
+    speed_scale: float = 1.0  # v and w x this in every batch (onboard/daemon/speeds.py scale_command)
 
     def __post_init__(self):
         self._seeds = iter(range(self.seed * 1000, self.seed * 1000 + 1000))
@@ -224,7 +226,8 @@ class Batches:
     def run(self, episodes: list[Episode], noise: bool, condition: EvaluationSetting,
             desc: str) -> list[dict]:
         return run_batch(self.policy, episodes, noise=noise, condition=condition, seed=next(self._seeds),
-                         max_steps=self.max_steps, desc=desc, conditions=self.conditions)
+                         max_steps=self.max_steps, desc=desc, conditions=self.conditions,
+                         speed_scale=self.speed_scale)
 
 
 def segments_groups(batches: Batches, label: str, noise: bool, condition: EvaluationSetting,
@@ -280,17 +283,17 @@ SUITE_GROUPS = {"segments": segments_groups, "oval": oval_groups, "stress": stre
 
 def evaluate(policy_name: str, *, suites: list[str], tracks: list[str], noise: str = "both",
              condition: EvaluationSetting = EvaluationSetting(), runs: int | None = None, seed: int = 0,
-             max_steps: int = 2000, conditions: str = "ideal") -> dict:
+             max_steps: int = 2000, conditions: str = "ideal", speed_scale: float = 1.0) -> dict:
     """All requested suites -> a JSON-ready dict {policy, settings, suites: {name: {groups, ...}}}."""
     policy = load_policy(policy_name)
     result = {
         "policy": policy_name,
         "algorithm": policy.contract.algorithm,
         "settings": {"noise": noise, "condition": dataclasses.asdict(condition), "runs": runs, "seed": seed,
-                     "max_steps": max_steps, "conditions": conditions},
+                     "max_steps": max_steps, "conditions": conditions, "speed_scale": speed_scale},
         "suites": {},
     }
-    batches = Batches(policy, max_steps, seed, conditions)
+    batches = Batches(policy, max_steps, seed, conditions, speed_scale)
     for suite in suites:
         n_runs = runs if runs is not None else DEFAULT_RUNS[suite]
         suite_groups = partial(track_groups, tracks=tracks) if suite == "track" else SUITE_GROUPS[suite]
@@ -305,7 +308,8 @@ def markdown(result: dict) -> str:
     """The result as markdown tables, one per suite."""
     lines = [f"Policy `{result['policy']}` ({result['algorithm']}), seed {result['settings']['seed']}, "
              f"{EvaluationSetting(**result['settings']['condition']).label()}"
-             f"{conditions_label(result['settings'].get('conditions', 'ideal'))}", ""]
+             f"{conditions_label(result['settings'].get('conditions', 'ideal'))}"
+             f"{speed_label(result['settings'].get('speed_scale', 1.0))}", ""]
     for suite, data in result["suites"].items():
         lines += [f"### {suite} ({data['runs']} run(s) per track and start)", ""]
         per_start = any("finishes_per_start" in g for g in data["groups"].values())
@@ -327,6 +331,11 @@ def markdown(result: dict) -> str:
 def conditions_label(name: str) -> str:
     """The world conditions in a table's heading: nothing for the ideal world (the default)."""
     return "" if name == "ideal" else f", world conditions {name}"
+
+
+def speed_label(scale: float) -> str:
+    """The speed scale in a table's heading: nothing at the training speed (the default)."""
+    return "" if scale == 1.0 else f", speed scale {scale:g}"
 
 
 SUITES = ("segments", "oval", "stress")

@@ -10,22 +10,26 @@ from __future__ import annotations
 
 from offline.sil.session import SilResult
 from offline.tools.report import ALL
+from onboard.daemon.speeds import episode_cycles
 
 COMPARISON_HEADER = ["Track", "Runs", "SIL Finish %", "Sim Finish %", "Gap (points)",
                      "SIL AVG Distance % (log)", "SIL AVG Distance % (true pose)", "Sim AVG Distance %"]
 
 
 def compare_with_simulator(policy: str, results: list[SilResult], *, noise: bool, camera: str, seed: int,
-                           max_cycles: int | None) -> list[dict]:
+                           max_cycles: int | None, conditions: str = "ideal",
+                           speed_scale: float = 1.0) -> list[dict]:
     """The episodes of ``results`` (SIL runs, in their order) again in the simulator, with ``policy``
-    (an ONNX file or ``pursuit``), the batch seeded with ``seed``: a row per track spec, then the total."""
+    (an ONNX file or ``pursuit``), under the same named conditions and speed scale, the batch seeded
+    with ``seed``: a row per track spec, then the total."""
     from offline.learning import evaluate
     from onboard.control.policy import load_policy
 
     episodes = [evaluate.Episode(r.spec, r.start, {"track": r.spec}) for r in results]
     sim = evaluate.run_batch(load_policy(policy), episodes, noise=noise,
                              condition=evaluate.EvaluationSetting(camera), seed=seed,
-                             max_steps=max_cycles or 2000)
+                             max_steps=max_cycles or episode_cycles(speed_scale), conditions=conditions,
+                             speed_scale=speed_scale)
     rows = []
     for track in [*dict.fromkeys(r.spec for r in results), ALL]:
         theirs = evaluate.summarise([r for r in sim if track == ALL or r["track"] == track])

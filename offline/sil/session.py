@@ -50,9 +50,9 @@ import numpy as np
 from offline.sil.camera import CAMERA_INTRINSICS, SimCamera
 from offline.sil.world import SAME_INSTANT_S, Crash, World
 from offline.world.conditions import conditions as named_conditions
-from onboard import contract as C
 from onboard.clocks import VirtualClock
 from onboard.config import from_dict
+from onboard.daemon.speeds import episode_cycles
 from onboard.errors import ConfigError
 
 OPEN_PUMP_STEP_S = 0.02  # virtual seconds per emulator step while the driver opens the port
@@ -150,7 +150,7 @@ class SilSession:
         self.log_dir = Path(log_dir)
         self.realtime = realtime
         self.intrinsics = CAMERA_INTRINSICS[camera]
-        self.max_cycles = max_cycles or C.MAX_EPISODE_STEPS
+        self.max_cycles = max_cycles or episode_cycles(speed_scale)  # the simulator's truncation
         self.effects = effects or {}
         self.track = build_track(spec, noise=noise, seed=seed)
         # The run's world conditions (offline/world/conditions.py): one draw, seeded. The driver always

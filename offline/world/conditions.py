@@ -34,6 +34,7 @@ import numpy as np
 from kobuki.kinematics import limit_acceleration
 from offline.world.rules import STEP_S
 from onboard import contract as C
+from onboard.daemon.speeds import scale_command
 from onboard.errors import ConfigError
 
 Range = tuple[float, float]
@@ -178,16 +179,18 @@ class Dynamics:
     """Per-robot velocity through the limiter, latency and this episode's ConditionSample."""
 
     @staticmethod
-    def of(named: str | Conditions, num_envs: int) -> Dynamics | None:
-        """The dynamics of the named (or given) conditions; None for the ideal world (a fixed ideal
-        sample), which the simulator moves and sees as without conditions."""
+    def of(named: str | Conditions, num_envs: int, speed_scale: float = 1.0) -> Dynamics | None:
+        """The dynamics of the named (or given) conditions at a speed scale (v and w x speed_scale, as
+        the robot's deployment speed); None for the ideal world (a fixed ideal sample) at scale 1, which
+        the simulator moves and sees as without conditions."""
         chosen = conditions(named) if isinstance(named, str) else named
-        if chosen.fixed() and chosen.draw(np.random.default_rng(0)).is_ideal:
+        if speed_scale == 1.0 and chosen.fixed() and chosen.draw(np.random.default_rng(0)).is_ideal:
             return None
-        return Dynamics(chosen, num_envs)
+        return Dynamics(chosen, num_envs, speed_scale)
 
-    def __init__(self, conditions: Conditions, num_envs: int):
+    def __init__(self, conditions: Conditions, num_envs: int, speed_scale: float = 1.0):
         self.conditions = conditions
+        self.speed_scale = speed_scale  # deployment / training speed, v and w alike (scale_command)
         n = num_envs
         self.samples: list[ConditionSample] = [IDEAL_SAMPLE] * n
         self.v_m_s = np.zeros(n)  # the velocity the limiter let through last step
@@ -227,8 +230,8 @@ class Dynamics:
     def move(self, pose: np.ndarray, w_rad_s: np.ndarray, moving: np.ndarray | None = None) -> None:
         """One step: pose (N, 3) becomes the true pose in place, capture_pose the pose latency earlier.
         Robots not ``moving`` (finished, standing still) are commanded zero."""
-        target_v = np.full(len(pose), FULL_SPEED_M_S)
-        target_w = np.asarray(w_rad_s, dtype=np.float64)
+        target_v, target_w = scale_command(np.full(len(pose), FULL_SPEED_M_S),
+                                           np.asarray(w_rad_s, dtype=np.float64), self.speed_scale)
         if moving is not None:
             target_v, target_w = np.where(moving, target_v, 0.0), np.where(moving, target_w, 0.0)
         if self.conditions.acceleration_limits:

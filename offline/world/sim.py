@@ -2,7 +2,6 @@
 
 One ``step`` is the world's physics and rules, in this order, with array operations over the whole
 batch, never a Python loop over robots:
-
 1. move: a unicycle at CONTROL_RATE_HZ with constant forward speed LINEAR_SPEED_UNITS_S (0.1 units per
    step), turned by the action's angular velocity; the pose is the camera's optical centre on the
    ground, the camera looks along the yaw. Each robot's arc length follows it along its track's centre
@@ -14,8 +13,8 @@ batch, never a Python loop over robots:
    the marker pair, the reward 10 cos(6 theta) clipped at 0 toward the pair's midpoint;
 4. end: finished, crashed or lost (offline/world/rules.py); truncated after max_steps; finished robots
    start their next episode (autoreset) or stand still.
-Under ``conditions`` other than ideal (offline/world/conditions.py) motion, sight and marker placement
-follow offline/world/conditions.py. Every random draw comes from the simulator's seeded generator.
+Under ``conditions`` other than ideal or a ``speed_scale`` (v and w scaled) motion, sight and marker
+placement follow offline/world/conditions.py. Every random draw comes from the simulator's seeded generator.
 """
 
 from __future__ import annotations
@@ -72,6 +71,7 @@ class BatchSim:
         autoreset: bool = True,
         track_assignment: str = "cycle",
         conditions="ideal",  # a name, or a Conditions of offline/world/conditions.py
+        speed_scale: float = 1.0,  # v and w x this (the robot slowed for its camera, as the paper's)
     ):
         tracks = check_sim_arguments(num_envs, tracks, track_assignment)
         self.num_envs = n = int(num_envs)
@@ -86,7 +86,7 @@ class BatchSim:
         self._fixed_track = np.arange(n) % len(self._bank.specs)
         self._start_code = start_codes(starts, n)
         self.rng = np.random.default_rng(seed)
-        self._dynamics = Dynamics.of(conditions, n)  # None in the ideal world
+        self._dynamics = Dynamics.of(conditions, n, speed_scale)  # None in the ideal world at scale 1
         self.window = self._bank.window
         self._init_robots()
         self._seen = self._pose if self._dynamics is None else self._dynamics.capture_pose  # the camera's

@@ -55,7 +55,7 @@ from onboard.daemon.fieldlog import (
 )
 from onboard.daemon.notify import Notifier
 from onboard.daemon.runs import Run, finish_rule_warnings, highest_pair_in_view, pair_index, run_header
-from onboard.daemon.speeds import DeploymentSpeeds
+from onboard.daemon.speeds import DeploymentSpeeds, scale_command
 from onboard.errors import RacerError
 from onboard.perception.detect import Detection, FrameSizeError
 from onboard.perception.state import (
@@ -261,7 +261,7 @@ class Daemon:
         self.safety = verdict.state
         if not verdict.move:
             return Decision(w_policy, inputs, verdict, feedback, v_m_s=0.0, w_rad_s=0.0)
-        v, w = self.speeds.linear_speed_m_s, w_policy * self.speeds.scale
+        v, w = scale_command(self.speeds.training_speed_m_s, w_policy, self.speeds.scale)
         return Decision(w_policy, inputs, verdict, feedback, v_m_s=v, w_rad_s=w)
 
     def act(self, scheduled_t: float, seen: Perception, decision: Decision, watch: Stopwatch) -> CycleRecord:

@@ -3,7 +3,8 @@
 The policy was trained at ``linear_speed_units_s`` with angular velocities in rad/s. On a track whose
 unit is ``unit_length_m`` metres that speed is ``linear_speed_units_s * unit_length_m`` m/s; a
 deployment ``speed_scale`` (the paper had to slow the real robot for motion blur) multiplies both v and
-w, so the curvature w / v and hence the driven path stay those of the policy.
+w, so the curvature w / v and hence the driven path stay those of the policy. :func:`scale_command` is
+that rule, the one the simulator (offline/world/sim.py) applies for ``racer evaluate --speed-scale``.
 """
 
 from __future__ import annotations
@@ -12,7 +13,19 @@ import math
 from dataclasses import dataclass
 
 from onboard.config import DriveConfig
-from onboard.contract import PolicyContract
+from onboard.contract import MAX_EPISODE_STEPS, PolicyContract
+
+
+def scale_command(v, w, scale: float):
+    """The (v, w) the base is sent at a deployment speed ``scale``: both times the scale, so the curvature
+    w / v is the policy's. Any units (m/s or units/s, rad/s); scalars or numpy arrays."""
+    return v * scale, w * scale
+
+
+def episode_cycles(scale: float) -> int:
+    """The control-cycle limit of an episode at a speed ``scale``: the simulator's truncation
+    (MAX_EPISODE_STEPS at the training speed) stretched so that the robot covers the same distance."""
+    return round(MAX_EPISODE_STEPS / scale)
 
 
 @dataclass(frozen=True)
