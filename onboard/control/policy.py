@@ -1,4 +1,4 @@
-"""The policy runtime: an ONNX policy (or the pursuit baseline) -> angular velocity in rad/s.
+"""The policy runtime: an ONNX policy (or a pursuit baseline) -> angular velocity in rad/s (and speed).
 
 The robot's daemon and the offline evaluation both drive through this module, batched, so the
 simulated tables measure the code path the robot runs. No torch here: onnxruntime only.
@@ -21,6 +21,7 @@ from onboard import contract as C
 from onboard.errors import ConfigError
 
 PURSUIT = "pursuit"
+PURSUIT_RACE = "pursuit-race"
 
 
 class Policy:
@@ -91,28 +92,46 @@ class Policy:
 
 
 class PursuitPolicy:
-    """The baseline: steer toward the marker pair's midpoint (onboard/control/pursuit.py), same interface."""
+    """The baselines, same interface: ``pursuit`` steers toward the marker pair's midpoint at the constant
+    training speed (onboard/control/pursuit.py); ``pursuit-race`` steers the same way up to the racing cap
+    and sets its own speed from the markers in view (a RaceProfile, the tuned defaults unless given)."""
 
-    def __init__(self):
-        from onboard.control.pursuit import pursuit_angular_velocity
+    def __init__(self, race: bool = False, profile=None):
+        from onboard.control import pursuit
 
-        self._steer = pursuit_angular_velocity
         self.path = None
-        self.contract = C.PolicyContract(algorithm=PURSUIT, metadata={"algorithm": PURSUIT})
+        self._profile = (profile or pursuit.RaceProfile()) if race else None
+        if self._profile is None:
+            self.contract = C.PolicyContract(algorithm=PURSUIT, metadata={"algorithm": PURSUIT})
+        else:
+            self.contract = C.PolicyContract(
+                algorithm=PURSUIT_RACE, metadata={"algorithm": PURSUIT_RACE}, learned_speed=True,
+                linear_speed_units_s=float(np.max(self._profile.max_speed_units_s)),
+                max_angular_velocity_rad_s=float(np.max(self._profile.max_angular_velocity_rad_s)),
+            )
 
     def act(self, state: np.ndarray, theta: np.ndarray, has_pair=None) -> np.ndarray:
         """Angular velocity, rad/s, (N,). ``has_pair`` defaults to all True: theta is 0 without a pair."""
+        return self.command(state, theta, has_pair)[0]
+
+    def command(self, state: np.ndarray, theta: np.ndarray, has_pair=None) -> tuple[np.ndarray, np.ndarray]:
+        """(angular velocity (N,) rad/s, linear speed (N,) units/s); ``pursuit`` drives at the contract's
+        constant speed."""
+        from onboard.control.pursuit import pursuit_angular_velocity, pursuit_race_command
+
         theta = np.asarray(theta, dtype=np.float64)
-        if has_pair is None:
-            has_pair = np.ones(theta.shape, dtype=bool)
-        max_w = self.contract.max_angular_velocity_rad_s
-        return np.asarray(self._steer(theta, np.asarray(has_pair, dtype=bool), max_w=max_w), dtype=np.float64)
+        has_pair = np.ones(theta.shape, dtype=bool) if has_pair is None else np.asarray(has_pair, dtype=bool)
+        if self._profile is not None:
+            return pursuit_race_command(state, theta, has_pair, self._profile)
+        w = pursuit_angular_velocity(theta, has_pair, max_w=self.contract.max_angular_velocity_rad_s)
+        return np.asarray(w, dtype=np.float64), np.full(theta.shape, self.contract.linear_speed_units_s)
 
 
 def load_policy(path_or_name: str | Path) -> Policy | PursuitPolicy:
-    """An ONNX policy file, or ``"pursuit"`` for the baseline. Raises ConfigError on a refused file."""
-    if str(path_or_name) == PURSUIT:
-        return PursuitPolicy()
+    """An ONNX policy file, ``"pursuit"`` or ``"pursuit-race"`` for a baseline. Raises ConfigError on a
+    refused file."""
+    if str(path_or_name) in (PURSUIT, PURSUIT_RACE):
+        return PursuitPolicy(race=str(path_or_name) == PURSUIT_RACE)
     return Policy(path_or_name)
 
 
