@@ -1,12 +1,14 @@
 """What one control cycle passes from step to step: what it perceived, what it decided, and its stopwatch.
 
 The daemon (onboard/daemon/loop.py) runs a cycle as ``perceive -> decide -> act``: ``Perception`` is
-perceive's result, ``Decision`` decide's, and act turns both into the cycle's ``CycleRecord``
-(onboard/daemon/fieldlog.py), its stage times from the ``Stopwatch`` the three share.
+perceive's result, ``Decision`` decide's (the policy asked through :func:`policy_command`), and act
+turns both into the cycle's ``CycleRecord`` (onboard/daemon/fieldlog.py), its stage times from the
+``Stopwatch`` the three share.
 """
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 
@@ -49,6 +51,23 @@ class Decision:
     feedback: tuple | None  # the driver's newest (BasicSensorData, received at, driver clock s)
     v_m_s: float  # the velocity to send: forward, m/s
     w_rad_s: float  # angular, rad/s (0, 0 unless the verdict lets the base move)
+
+
+def policy_command(policy, state: np.ndarray, theta: np.ndarray, has_pair) -> tuple[float, float, str | None]:
+    """The policy's (angular velocity rad/s, speed units/s) for a one-row state and None, or (0, 0, the
+    error) for any failure: the contract's mapping of its output (``Policy.command``), so a policy of
+    contract version 1 gives its constant training speed and a racing policy its own."""
+    try:
+        w, v = policy.command(state, theta, has_pair=has_pair)
+        w = float(np.asarray(w, dtype=np.float64).reshape(-1)[0])
+        v = float(np.asarray(v, dtype=np.float64).reshape(-1)[0])
+    except Exception as exc:  # any failure of the policy is a safety stop, not a crash
+        return 0.0, 0.0, f"{type(exc).__name__}: {exc}"
+    if not math.isfinite(w):
+        return 0.0, 0.0, f"non-finite angular velocity {w}"
+    if not math.isfinite(v):
+        return 0.0, 0.0, f"non-finite speed {v}"
+    return w, v, None
 
 
 class Stopwatch:

@@ -11,7 +11,7 @@ perceive
     3. the state, the marker pair, theta and the reward, with the simulator's own functions
        (onboard/perception/state.py);
 decide
-    4. the policy's angular velocity (onboard/control/policy.py);
+    4. the policy's angular velocity and speed (``Policy.command``, onboard/control/policy.py);
     5. the safety machine (onboard/daemon/safety.py) on all of the above plus the Kobuki's bumper,
        cliff, wheel drop and link, and the buttons pressed since the previous cycle (the driver
        latches every press);
@@ -37,14 +37,12 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
-
 from onboard.camera.frames import Frame
 from onboard.camera.realsense import import_pyrealsense2
 from onboard.clocks import Clock, MonotonicClock
 from onboard.config import DaemonConfig
 from onboard.daemon import safety
-from onboard.daemon.cycle import Decision, Perception, Stopwatch
+from onboard.daemon.cycle import Decision, Perception, Stopwatch, policy_command
 from onboard.daemon.fieldlog import (
     CurrentPair,
     CycleRecord,
@@ -55,7 +53,7 @@ from onboard.daemon.fieldlog import (
 )
 from onboard.daemon.notify import Notifier
 from onboard.daemon.runs import Run, finish_rule_warnings, highest_pair_in_view, pair_index, run_header
-from onboard.daemon.speeds import DeploymentSpeeds, scale_command
+from onboard.daemon.speeds import DeploymentSpeeds
 from onboard.errors import RacerError
 from onboard.perception.detect import Detection, FrameSizeError
 from onboard.perception.state import (
@@ -237,7 +235,7 @@ class Daemon:
 
     def decide(self, seen: Perception, watch: Stopwatch) -> Decision:
         """The policy's w, the safety machine's verdict on it, the sensors and the buttons; what to send."""
-        w_policy, policy_error = self._policy_w(seen.state, seen.theta, seen.has_pair)
+        w_policy, v_policy, policy_error = policy_command(self.policy, seen.state, seen.theta, seen.has_pair)
         watch.lap("policy")
         feedback = self.driver.latest("basic_sensor_data")
         sensors = feedback[0] if feedback is not None else None
@@ -261,7 +259,7 @@ class Daemon:
         self.safety = verdict.state
         if not verdict.move:
             return Decision(w_policy, inputs, verdict, feedback, v_m_s=0.0, w_rad_s=0.0)
-        v, w = scale_command(self.speeds.training_speed_m_s, w_policy, self.speeds.scale)
+        v, w = self.speeds.command(v_policy, w_policy)
         return Decision(w_policy, inputs, verdict, feedback, v_m_s=v, w_rad_s=w)
 
     def act(self, scheduled_t: float, seen: Perception, decision: Decision, watch: Stopwatch) -> CycleRecord:
@@ -336,17 +334,6 @@ class Daemon:
         self._frame_error = error
         return detections, error
 
-    def _policy_w(self, state: np.ndarray, theta: np.ndarray, has_pair) -> tuple[float, str | None]:
-        """The policy's angular velocity (rad/s) and None, or (0, the error) for any failure."""
-        try:
-            w = np.asarray(self.policy.act(state, theta, has_pair=has_pair), dtype=np.float64)
-            w = float(w.reshape(-1)[0])
-        except Exception as exc:  # any failure of the policy is a safety stop, not a crash
-            return 0.0, f"{type(exc).__name__}: {exc}"
-        if not math.isfinite(w):
-            return 0.0, f"non-finite angular velocity {w}"
-        return w, None
-
     def _kobuki_status(self, feedback) -> KobukiStatus | None:
         if feedback is None:
             return None
@@ -369,7 +356,8 @@ class Daemon:
             warnings=self.warnings,
         )
         camera = (self.detector.intrinsics, 1.0 / self.period_s)
-        self._run = Run.start(self.log_dir, header, self.config, t, camera=camera)
+        unit = self.speeds.unit_length_m
+        self._run = Run.start(self.log_dir, header, self.config, t, camera=camera, unit_length_m=unit)
         self.result.runs += 1
         self.result.log_paths.append(self._run.writer.path)
         log.info("run %d armed: logging to %s", self.result.runs, self._run.writer.path)

@@ -2,8 +2,9 @@
 
 A run is one arming of the robot, from the cycle it is armed to the cycle it stops, logged in a field
 log of its own (onboard/daemon/fieldlog.py). Pair k of a track is its markers (2k-1, 2k): odd ids line
-the left edge, even ids the right, and id 0 is the finish marker. A run's progress is the highest pair
-reached over the track's pairs (1 for a finished run).
+the left edge, even ids the right, and id 0 is the finish marker. A run's progress is the pairs it
+passed over the track's pairs (1 for a finished run), its lap time the estimated crossing of the
+finish line (onboard/daemon/laps.py).
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ from onboard.camera.frames import Frame
 from onboard.camera.recording import RunRecording
 from onboard.config import DaemonConfig, RunConfig
 from onboard.daemon.fieldlog import CycleRecord, FieldLogWriter
+from onboard.daemon.laps import LapTracker, highest_complete_pair
 from onboard.daemon.speeds import DeploymentSpeeds
 
 
@@ -36,9 +38,7 @@ def highest_pair_in_view(detections, pairs: int | None = None) -> int:
     The finish rule's input: both markers, and a pair of this track, so that one misread id (ArUco
     misreads distant markers now and then, e.g. as id 762) cannot pass for the end of the track.
     """
-    ids = {int(d.id) for d in detections}
-    complete = (right // 2 for right in ids if right > C.FINISH_ID and right % 2 == 0 and right - 1 in ids)
-    return max((k for k in complete if pairs is None or k <= pairs), default=0)
+    return highest_complete_pair({int(d.id) for d in detections}, pairs)
 
 
 def finish_rule_warnings(run: RunConfig) -> list[str]:
@@ -68,20 +68,31 @@ class Run:
     highest_pair: int = 0  # highest current pair index of any cycle
     max_latency_ms: float = 0.0  # the slowest frame-to-command time
     camera: RunRecording | None = None  # the run's camera frames, with log.record_camera
+    laps: LapTracker | None = None  # pairs passed and the finish-line crossing, from sights and odometry
 
     @classmethod
     def start(
-        cls, log_dir: str | Path, header: dict[str, Any], config: DaemonConfig, t: float, *, camera=None
+        cls,
+        log_dir: str | Path,
+        header: dict[str, Any],
+        config: DaemonConfig,
+        t: float,
+        *,
+        camera=None,
+        unit_length_m: float = C.UNIT_LENGTH_M,
     ) -> Run:
         """A run armed at clock time ``t``: its log, named after the track and start, header written.
 
         ``camera`` (intrinsics, rate Hz) with log.record_camera: the frames go to the log's .db3 beside it.
+        ``unit_length_m``: the track's unit, for the distances to the markers in view (LapTracker).
         """
         label = f"{config.run.track}-{config.run.start or 'X'}"
         writer = FieldLogWriter.create(log_dir, header, label=label, fsync=config.log.fsync)
+        laps = LapTracker(unit_length_m, config.run.pairs)
         if not config.log.record_camera:
-            return cls(writer, started_t=t)
-        return cls(writer, started_t=t, camera=RunRecording(writer.path.with_suffix(".db3"), *camera))
+            return cls(writer, started_t=t, laps=laps)
+        recording = RunRecording(writer.path.with_suffix(".db3"), *camera)
+        return cls(writer, started_t=t, camera=recording, laps=laps)
 
     def record(self, cycle: CycleRecord, frame: Frame | None = None) -> None:
         """Count the cycle and write its line (``cycle.i`` is this run's next number), and record its
@@ -95,19 +106,29 @@ class Run:
         self.max_latency_ms = max(self.max_latency_ms, cycle.timing_ms.total)
         if cycle.pair is not None:
             self.highest_pair = max(self.highest_pair, cycle.pair.index)
+        if self.laps is not None:
+            self.laps.update(cycle.t, cycle.detections, cycle.odom)
         self.writer.cycle(cycle)
 
     def close(self, reason: str, detail: str | None, *, pairs: int | None, now_s: float) -> None:
         """Write the footer: how the run ended and how far it got on a track of ``pairs`` pairs."""
         finished = reason == "finish"
-        progress = 1.0 if finished else (self.highest_pair / pairs if pairs else None)
+        passed = self.laps.pairs_passed if self.laps else 0
+        progress = 1.0 if finished else (min(1.0, passed / pairs) if pairs else None)
+        lap = self.laps.lap() if finished and self.laps else None
         footer: dict[str, Any] = {
             "stop_reason": reason,
             "stop_detail": detail,
             "finished": finished,
             "highest_pair": self.highest_pair,
             "pairs": pairs,
+            "pairs_passed": passed,
             "progress": progress,
+            "lap_time_s": lap.time_s if lap else None,
+            "lap_distance_m": lap.distance_m if lap else None,
+            "lap_extrapolated_m": lap.extrapolated_m if lap else None,
+            "avg_speed_m_s": lap.avg_speed_m_s if lap else None,
+            "distance_m": self.laps.distance_m if self.laps else None,
             "cycles": self.cycles,
             "moving_cycles": self.moving_cycles,
             "no_pair_cycles": self.no_pair_cycles,

@@ -1,7 +1,9 @@
-"""The speeds the robot drives at: the policy's training speed on this track, times a deployment scale.
+"""The speeds the robot drives at: the policy's speed on this track, times a deployment scale.
 
-The policy was trained at ``linear_speed_units_s`` with angular velocities in rad/s. On a track whose
-unit is ``unit_length_m`` metres that speed is ``linear_speed_units_s * unit_length_m`` m/s; a
+A policy of contract version 1 was trained at the constant ``linear_speed_units_s``, a racing policy
+(version 2) sets its speed every cycle up to that cap (``Policy.command``); angular velocities are in
+rad/s. On a track whose unit is ``unit_length_m`` metres a speed of s units/s is s x unit_length_m m/s
+(:meth:`DeploymentSpeeds.command`); a
 deployment ``speed_scale`` (the paper had to slow the real robot for motion blur) multiplies both v and
 w, so the curvature w / v and hence the driven path stay those of the policy. :func:`scale_command` is
 that rule, the one the simulator (offline/world/sim.py) applies for ``racer evaluate --speed-scale``.
@@ -33,9 +35,9 @@ class DeploymentSpeeds:
     """The speeds the robot drives at, from the policy's contract and the [drive] configuration."""
 
     unit_length_m: float  # one track unit on this track
-    training_speed_m_s: float  # the training speed on this track: contract units/s x unit length
+    training_speed_m_s: float  # the training speed (a racing policy's cap) on this track: units/s x unit
     scale: float  # deployment / training; w is scaled alike
-    linear_speed_m_s: float  # what the base is sent
+    linear_speed_m_s: float  # what the base is sent (a racing policy: the most it is sent)
 
     @classmethod
     def from_contract(cls, contract: PolicyContract, drive: DriveConfig) -> DeploymentSpeeds:
@@ -43,6 +45,11 @@ class DeploymentSpeeds:
         training = contract.linear_speed_units_s * unit
         scale = drive.linear_speed_m_s / training if drive.linear_speed_m_s else drive.speed_scale
         return cls(unit, training, scale, training * scale)
+
+    def command(self, v_policy_units_s: float, w_policy_rad_s: float) -> tuple[float, float]:
+        """The (v m/s, w rad/s) the base is sent for the policy's (speed units/s, w rad/s): the speed
+        through this track's unit length, both times the deployment scale (:func:`scale_command`)."""
+        return scale_command(v_policy_units_s * self.unit_length_m, w_policy_rad_s, self.scale)
 
     def warnings(self, contract: PolicyContract) -> list[str]:
         """One line per way the deployment differs from training: another speed, another track unit."""

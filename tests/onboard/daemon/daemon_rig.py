@@ -191,3 +191,34 @@ def cycle_record(i: int = 1, **changes) -> CycleRecord:
         safety=SafetyStatus("armed", move=True, no_pair=0, highest_seen=9, stop=None, pressed=0),
     )
     return dataclasses.replace(record, **changes)
+
+
+def write_racing_policy(path, bias) -> str:
+    """A real ONNX racing policy file (contract version 2): action (steering, speed) = ``bias`` whatever
+    it sees, so it commands w = bias[0] x 0.8 rad/s and v = (bias[1] + 1) / 2 x 0.7 m/s."""
+    import onnx
+    from onnx import TensorProto, helper, numpy_helper
+
+    from onboard import contract as C
+
+    racing = C.PolicyContract(
+        "td3",
+        linear_speed_units_s=C.RACE_MAX_SPEED_UNITS_S,
+        max_angular_velocity_rad_s=C.RACE_MAX_ANGULAR_VELOCITY,
+        learned_speed=True,
+    )
+    obs = helper.make_tensor_value_info(C.INPUT_NAME, TensorProto.FLOAT, ["batch", C.OBS_SIZE])
+    action = helper.make_tensor_value_info("action", TensorProto.FLOAT, ["batch", 2])
+    weights = numpy_helper.from_array(np.zeros((C.OBS_SIZE, 2), np.float32), "w")
+    offset = numpy_helper.from_array(np.asarray(bias, np.float32), "b")
+    nodes = [
+        helper.make_node("MatMul", [C.INPUT_NAME, "w"], ["xw"]),
+        helper.make_node("Add", ["xw", "b"], ["action"]),
+    ]
+    graph = helper.make_graph(nodes, "racing", [obs], [action], [weights, offset])
+    model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)])
+    model.ir_version = 9
+    for key, value in C.encode_contract(racing, training_preset="test").items():
+        model.metadata_props.append(onnx.StringStringEntryProto(key=key, value=value))
+    onnx.save(model, str(path))
+    return str(path)

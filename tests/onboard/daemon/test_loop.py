@@ -60,7 +60,9 @@ def test_watchdog_stops_on_exactly_the_tenth_cycle_without_a_pair(
     assert rig.base[k_stop + 1] == (0, 0)  # zero sent within the stop cycle
     assert all(rig.base[k] == (0, 0) for k in range(k_stop + 1, 30))  # and held
     assert log.footer["stop_reason"] == "no_pair" and log.footer["cycles"] == stop[0].n
-    assert log.footer["highest_pair"] == 3 and log.footer["progress"] == pytest.approx(3 / 15)
+    assert log.footer["highest_pair"] == 3  # the lowest pair in view, which the robot never drove past:
+    assert log.footer["pairs_passed"] == 0 and log.footer["progress"] == 0.0  # progress counts passed pairs
+    assert log.footer["lap_time_s"] is None and log.footer["distance_m"] < 0.1
     feedback = [c.kobuki for c in log.cycles if c.kobuki]
     assert feedback and all(abs(f.age_s) < 60 for f in feedback)  # ages on one clock base
 

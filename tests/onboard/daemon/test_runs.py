@@ -45,7 +45,8 @@ def test_a_run_counts_its_cycles_and_closes_with_its_progress(tmp_path):
     run = Run.start(tmp_path, {"track": {"label": "straight"}}, config, t=2.0)
     assert run.writer.path.name.endswith("-straight-L.jsonl")
     stopped = SafetyStatus("stopped", move=False, no_pair=1, highest_seen=9, stop="no_pair", pressed=0)
-    lost = cycle_record(2, pair=None, detections=[], safety=stopped)
+    # pair 3 seen 1.5 units (1.275 m) ahead; 1.3 m of odometry later it is behind the robot
+    lost = cycle_record(2, pair=None, detections=[], safety=stopped, odom=[1.4, 0.0, 0.0, 0.425, 0.0])
     for cycle in (cycle_record(1), lost):
         run.record(cycle)
     run.close("no_pair", "1 cycle without a marker pair", pairs=15, now_s=2.5)
@@ -53,7 +54,10 @@ def test_a_run_counts_its_cycles_and_closes_with_its_progress(tmp_path):
     assert log.cycles == [cycle_record(1), lost]
     counts = {key: log.footer[key] for key in ("cycles", "moving_cycles", "no_pair_cycles", "detections")}
     assert counts == {"cycles": 2, "moving_cycles": 1, "no_pair_cycles": 1, "detections": 2}
-    assert log.footer["highest_pair"] == 3 and log.footer["progress"] == pytest.approx(3 / 15)
+    assert log.footer["highest_pair"] == 3 and log.footer["pairs_passed"] == 1
+    assert log.footer["progress"] == pytest.approx(1 / 15, abs=1e-6)
+    assert log.footer["distance_m"] == pytest.approx(1.3)
+    assert log.footer["lap_time_s"] is None  # not finished
     assert not log.footer["finished"] and log.footer["stop_detail"] == "1 cycle without a marker pair"
     assert log.footer["duration_s"] == pytest.approx(0.5)
     assert log.footer["max_latency_ms"] == pytest.approx(4.61)
