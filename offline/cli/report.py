@@ -11,6 +11,7 @@ from offline.tools.report import (
     detail_rows,
     group,
     markdown_table,
+    run_rows,
     stop_reasons,
     summarise,
     table_rows,
@@ -45,10 +46,11 @@ def run(args: argparse.Namespace) -> int:
     groups = group(runs)
     reasons = stop_reasons(runs)
 
-    paper, detail = table_rows(groups), detail_rows(groups)
+    paper, detail, per_run = table_rows(groups), detail_rows(groups), run_rows(runs)
     print(f"{len(runs)} run(s) from {len(paths)} log(s)\n")
     print(text_table(*paper) + "\n")
     print(text_table(*detail) + "\n")
+    print(text_table(*per_run) + "\n")
     for policy, counts in reasons.items():
         print(f"stop reasons, {policy}: " + ", ".join(f"{k} {v}" for k, v in counts.items()))
 
@@ -56,7 +58,8 @@ def run(args: argparse.Namespace) -> int:
         Path(args.json).write_text(json.dumps(groups, indent=2) + "\n")
     if args.markdown:
         lines = ["# Real-world runs", "", markdown_table(*paper), "", "## Per start position", ""]
-        lines += [markdown_table(*detail), "", "## Stop reasons", ""]
+        lines += [markdown_table(*detail), "", "## Runs", "", markdown_table(*per_run)]
+        lines += ["", "## Stop reasons", ""]
         lines += [
             markdown_table(
                 ["Model", "Reason", "Runs"],

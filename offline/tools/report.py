@@ -4,14 +4,19 @@ For every run (one field log, onboard/daemon/fieldlog.py) the report takes the p
 the start position from the header, and measures from the cycle lines:
 
 - finished: the run stopped on the finish marker;
-- progress (the paper's completion): highest marker pair reached / marker pairs of the track, 100 %
-  for a finished run. A pair is reached when it is the daemon's current pair (lowest visible odd and
-  even id; pair k is ids 2k-1, 2k). The number of pairs comes from the header's ``track.pairs``, else
+- progress (the paper's completion): marker pairs passed / marker pairs of the track, 100 % for a
+  finished run. A pair is passed when it came up in view and went behind the robot: the odometry
+  driven since its last sight reached its distance then (onboard/daemon/laps.py, the daemon's own
+  estimator; pair k is ids 2k-1, 2k). The number of pairs comes from the header's ``track.pairs``, else
   from its ``track.spec`` (offline/world/track.py), else from the track label read as a spec (``left``,
-  ``straight``, ``right``, ``oval-cw``...). Without any, the run counts for Finish % only.
+  ``straight``, ``right``, ``oval-cw``...). Without any, the run counts for Finish % only;
+- lap time (finished runs): from the run's first cycle to the estimated crossing of the finish line,
+  and the average speed, the odometry's path length to the crossing over that time (the same
+  estimator, from the cycles' times, detections and odometry; None where a log lacks them).
 
 Groups: per policy x track x start, per policy x track (start "all") and per policy (track "all"), each
-with runs, Finish % (share of finished runs) and AVG Distance % (mean progress). Printed as the
+with runs, Finish % (share of finished runs), AVG Distance % (mean progress), and the mean lap time (s)
+and average speed (m/s) over the finished runs that have one. Printed as the
 paper's table (a column pair per track plus the total) and, with --json, --markdown and --plots, as a
 JSON list of groups, a Markdown file, and per-run plots of the odometry path and of w over time.
 Stop reasons are counted per policy.
@@ -23,7 +28,9 @@ from collections import Counter, defaultdict
 from dataclasses import dataclass
 from pathlib import Path
 
+from onboard import contract as C
 from onboard.daemon.fieldlog import FieldLog
+from onboard.daemon.laps import LapTracker
 from onboard.errors import RacerError
 
 ALL = "all"
@@ -41,12 +48,16 @@ class RunSummary:
     pairs: int | None
     stop_reason: str
     cycles: int
+    pairs_passed: int = 0
+    lap_time_s: float | None = None  # finished runs: start to the estimated finish-line crossing
+    avg_speed_m_s: float | None = None  # odometry path to the crossing / lap time
+    distance_m: float = 0.0  # odometry path length of the whole run
 
     @property
     def progress(self) -> float | None:
         if self.finished:
             return 1.0
-        return None if not self.pairs else min(1.0, self.highest_pair / self.pairs)
+        return None if not self.pairs else min(1.0, self.pairs_passed / self.pairs)
 
 
 def track_pairs(track: dict) -> int | None:
@@ -77,17 +88,33 @@ def summarise(log: FieldLog) -> RunSummary:
         reason = log.footer.get("stop_reason") or "unknown"
     else:
         reason = stops[-1] if stops else "no footer"
+    pairs = track_pairs(track)
+    unit_m = (log.header.get("deployment") or {}).get("unit_length_m") or C.UNIT_LENGTH_M
+    laps = LapTracker(float(unit_m), pairs)
+    for cycle in log.cycles:
+        laps.update(cycle.t, cycle.detections or [], cycle.odom)
+    finished = reason == "finish"
+    lap = laps.lap() if finished else None
     return RunSummary(
         path=log.path,
         policy=policy_label(log.header),
         track=str(track.get("label") or "track"),
         start=str(track.get("start") or "?"),
-        finished=reason == "finish",
+        finished=finished,
         highest_pair=int(highest),
-        pairs=track_pairs(track),
+        pairs=pairs,
         stop_reason=reason,
         cycles=len(log.cycles),
+        pairs_passed=laps.pairs_passed,
+        lap_time_s=lap.time_s if lap else None,
+        avg_speed_m_s=lap.avg_speed_m_s if lap else None,
+        distance_m=laps.distance_m,
     )
+
+
+def _mean(values: list[float | None], digits: int) -> float | None:
+    known = [v for v in values if v is not None]
+    return round(sum(known) / len(known), digits) if known else None
 
 
 def group(runs: list[RunSummary]) -> list[dict]:
@@ -107,6 +134,8 @@ def group(runs: list[RunSummary]) -> list[dict]:
                 "runs": len(members),
                 "finish_pct": round(100.0 * sum(r.finished for r in members) / len(members), 2),
                 "avg_distance_pct": round(100.0 * sum(progress) / len(progress), 2) if progress else None,
+                "lap_time_s": _mean([r.lap_time_s for r in members], 3),
+                "avg_speed_m_s": _mean([r.avg_speed_m_s for r in members], 4),
             }
         )
 
@@ -141,8 +170,12 @@ def table_rows(groups: list[dict]) -> tuple[list[str], list[list[str]]]:
     return header, rows
 
 
+def _number(value: float | None, digits: int) -> str:
+    return "-" if value is None else f"{value:.{digits}f}"
+
+
 def detail_rows(groups: list[dict]) -> tuple[list[str], list[list[str]]]:
-    header = ["Model", "Track", "Start", "Runs", "Finish %", "AVG Distance %"]
+    header = ["Model", "Track", "Start", "Runs", "Finish %", "AVG Distance %", "Lap time s", "Avg speed m/s"]
     rows = [
         [
             g["policy"],
@@ -151,8 +184,29 @@ def detail_rows(groups: list[dict]) -> tuple[list[str], list[list[str]]]:
             str(g["runs"]),
             _pct(g["finish_pct"]),
             _pct(g["avg_distance_pct"]),
+            _number(g["lap_time_s"], 2),
+            _number(g["avg_speed_m_s"], 3),
         ]
         for g in groups
+    ]
+    return header, rows
+
+
+def run_rows(runs: list[RunSummary]) -> tuple[list[str], list[list[str]]]:
+    """One row per run: its log, what it drove, how it ended, its lap time and average speed."""
+    header = ["Log", "Model", "Track", "Start", "Stop", "Progress %", "Lap time s", "Avg speed m/s"]
+    rows = [
+        [
+            r.path.name,
+            r.policy,
+            r.track,
+            r.start,
+            r.stop_reason,
+            _pct(None if r.progress is None else 100.0 * r.progress),
+            _number(r.lap_time_s, 2),
+            _number(r.avg_speed_m_s, 3),
+        ]
+        for r in runs
     ]
     return header, rows
 
