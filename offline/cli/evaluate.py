@@ -14,10 +14,10 @@ from onboard.errors import ConfigError
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     accept_track_specs(parser)
-    parser.add_argument("policy", help="an ONNX policy file, or 'pursuit' for the baseline")
+    parser.add_argument("policy", help="an ONNX policy file, or 'pursuit' / 'pursuit-race' for a baseline")
     parser.add_argument("--suite", action="append", default=[], metavar="NAME[,NAME]",
-                        help="segments, oval, stress or all (segments + oval + stress); repeatable, or a "
-                             "comma list; default: all, or none when --track is given")
+                        help="segments, oval, stress, race or all (segments + oval + stress); repeatable, "
+                             "or a comma list; default: all, or none when --track is given")
     parser.add_argument("--track", action="append", default=[], metavar="SPEC",
                         help="also evaluate this track spec from every start (repeatable)")
     parser.add_argument("--noise", choices=tuple(NOISE_SETTINGS), default="both",
@@ -34,7 +34,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="v and w x S, as the robot's drive.speed_scale (default 1: the training speed)")
     parser.add_argument("--width", type=float, default=2.0, help="track width, units (default 2)")
     parser.add_argument("--runs", type=int, metavar="N",
-                        help="runs per track and start (default: segments 1, oval 30, stress 3, track 10)")
+                        help="runs per track and start (default: segments 1, oval 30, stress 3, race 3, "
+                             "track 10)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the whole evaluation (default 0)")
     parser.add_argument("--max-steps", type=int, metavar="N",
                         help="episode step limit (default 2000 / speed scale: 2000 at the training speed)")

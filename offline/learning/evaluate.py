@@ -15,6 +15,8 @@ Suites (``--suite``, default ``all`` unless ``--track`` is given):
   radius 6, 5, 4), hairpins (120 to 180 degrees, inner radius 10 and 6), the narrower field of view
   of the d435, detection noise, detection dropout, all three together, and a narrower track (see
   STRESS below).
+- ``race`` (not part of ``all``): lap times at the policy's own speed to the finish line
+  (offline/learning/race_suite.py).
 - ``--track SPEC`` (repeatable): any track spec of offline/world/track.py from every start.
 
 ``--suite`` is repeatable and takes comma lists (``--suite segments,oval``); suites run in the order
@@ -43,7 +45,7 @@ STARTS = ("L", "C", "R")
 NOISE_SETTINGS = {"off": (False,), "on": (True,), "both": (False, True)}
 NOISE_LABEL = {False: "no-noise track", True: "noise track"}
 OVAL_SPECS = {"CW": "oval-cw", "ACW": "oval-acw"}
-DEFAULT_RUNS = {"segments": 1, "oval": 30, "stress": 3, "track": 10}
+DEFAULT_RUNS = {"segments": 1, "oval": 30, "stress": 3, "race": 3, "track": 10}
 
 
 @dataclass(frozen=True)
@@ -223,9 +225,13 @@ class Batches:
     def __post_init__(self):
         self._seeds = iter(range(self.seed * 1000, self.seed * 1000 + 1000))
 
+    def next_seed(self) -> int:
+        """The seed of the next batch."""
+        return next(self._seeds)
+
     def run(self, episodes: list[Episode], noise: bool, condition: EvaluationSetting,
             desc: str) -> list[dict]:
-        return run_batch(self.policy, episodes, noise=noise, condition=condition, seed=next(self._seeds),
+        return run_batch(self.policy, episodes, noise=noise, condition=condition, seed=self.next_seed(),
                          max_steps=self.max_steps, desc=desc, conditions=self.conditions,
                          speed_scale=self.speed_scale)
 
@@ -296,12 +302,21 @@ def evaluate(policy_name: str, *, suites: list[str], tracks: list[str], noise: s
     batches = Batches(policy, max_steps, seed, conditions, speed_scale)
     for suite in suites:
         n_runs = runs if runs is not None else DEFAULT_RUNS[suite]
-        suite_groups = partial(track_groups, tracks=tracks) if suite == "track" else SUITE_GROUPS[suite]
+        suite_groups = groups_of(suite, tracks)
         groups = {}
         for noise_on in NOISE_SETTINGS[noise]:
             groups |= suite_groups(batches, NOISE_LABEL[noise_on], noise_on, condition, n_runs)
         result["suites"][suite] = {"runs": n_runs, "groups": groups}
     return result
+
+
+def groups_of(suite: str, tracks: list[str]):
+    """The function that runs a suite's groups (the race suite's lives in its own module)."""
+    if suite == "race":
+        from offline.learning.race_suite import race_groups
+
+        return race_groups
+    return partial(track_groups, tracks=tracks) if suite == "track" else SUITE_GROUPS[suite]
 
 
 def markdown(result: dict) -> str:
@@ -311,6 +326,11 @@ def markdown(result: dict) -> str:
              f"{conditions_label(result['settings'].get('conditions', 'ideal'))}"
              f"{speed_label(result['settings'].get('speed_scale', 1.0))}", ""]
     for suite, data in result["suites"].items():
+        if suite == "race":
+            from offline.learning.race_suite import race_markdown
+
+            lines += race_markdown(data)
+            continue
         lines += [f"### {suite} ({data['runs']} run(s) per track and start)", ""]
         per_start = any("finishes_per_start" in g for g in data["groups"].values())
         head = "| group | episodes | " + ("L | C | R | " if per_start else "")
@@ -338,7 +358,8 @@ def speed_label(scale: float) -> str:
     return "" if scale == 1.0 else f", speed scale {scale:g}"
 
 
-SUITES = ("segments", "oval", "stress")
+SUITES = ("segments", "oval", "stress")  # "all"
+EXTRA_SUITES = ("race",)  # only by name
 
 
 def suite_names(values: list[str]) -> list[str]:
@@ -347,7 +368,7 @@ def suite_names(values: list[str]) -> list[str]:
     for value in values:
         for name in value.split(","):
             name = name.strip()
-            if name not in (*SUITES, "all"):
-                raise ConfigError(f"unknown suite {name!r}: use {', '.join(SUITES)} or all")
+            if name not in (*SUITES, *EXTRA_SUITES, "all"):
+                raise ConfigError(f"unknown suite {name!r}: use {', '.join((*SUITES, *EXTRA_SUITES))} or all")
             names += [s for s in (SUITES if name == "all" else (name,)) if s not in names]
     return names

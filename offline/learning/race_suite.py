@@ -1,0 +1,151 @@
+"""`racer evaluate POLICY --suite race`: lap times at the policy's own speed.
+
+The race suite drives the ovals in both directions, the stress suite's tight S-bends and hairpins and the
+169 segment tracks, every track from every start, under the simulator's ``finish="line"`` rule: a run
+ends when the robot crosses the line through the finish marker across the track, and its lap time is
+the time from the start to that crossing (offline/world/rules.py decides the crossing). Each robot's
+speed is the policy's: ``command(state, theta, has_pair) -> (w rad/s, v units/s)`` of
+onboard/control/policy.py, the contract's mapping (``contract.speeds``); a steering-only (contract
+version 1) policy drives at its constant training speed.
+
+Per group: Finish % (runs that crossed the line), AVG Distance %, lap time (mean over the finished runs,
+s), average speed (mean over the finished runs of the distance driven to the crossing over the lap
+time, m/s), jitter (mean |w_t - w_(t-1)| per step, rad/s), speed jitter (mean |v_t - v_(t-1)| per
+step, m/s), deviation and mean steps, with the finishes per start.
+"""
+
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+
+from offline.learning.evaluate import (
+    STARTS,
+    Episode,
+    EvaluationSetting,
+    camera_for,
+    finishes_per_start,
+    group_by,
+    hairpin_specs,
+    segment_specs,
+    summarise,
+    tight_specs,
+)
+from onboard import contract as C
+
+# (group name, track specs or None for the 169 segment tracks); every track from every start.
+RACE_GROUPS = (
+    ("oval CW", ("oval-cw",)),
+    ("oval ACW", ("oval-acw",)),
+    *((f"tight S-bends, inner radius {r}", tight_specs(r)) for r in (6, 5, 4)),
+    *((f"hairpins 120-180 deg, inner radius {r}", hairpin_specs(r)) for r in (10, 6)),
+    ("segments", None),
+)
+RACE_FINISH = "line"
+
+
+def race_episodes(groups, runs: int) -> list[Episode]:
+    """Every track of every group from every start, `runs` times, labelled with its group."""
+    return [Episode(spec, start, {"group": name}) for name, specs in groups
+            for spec in (specs if specs is not None else segment_specs()) for start in STARTS
+            for _ in range(runs)]
+
+
+def run_race_batch(policy, episodes: list[Episode], *, noise: bool, condition: EvaluationSetting, seed: int,
+                   max_steps: int, desc: str = "", conditions: str = "ideal",
+                   speed_scale: float = 1.0) -> list[dict]:
+    """All episodes at once, each robot at the speed its policy commands, to the finish line; one dict per
+    episode with its outcome, lap time (s, NaN unless finished), distance (units) and per-step sums."""
+    from tqdm import tqdm
+
+    from offline.world.sim import BatchSim
+
+    n = len(episodes)
+    sim = BatchSim(
+        n, tracks=[e.spec for e in episodes], starts=[e.start for e in episodes], track_noise=noise,
+        camera=camera_for(condition), width=condition.width, max_steps=max_steps, seed=seed,
+        autoreset=False, conditions=conditions, speed_scale=speed_scale, finish=RACE_FINISH,
+    )
+    obs = sim.reset(seed=seed)
+    has_pair, theta = sim.observed_pair()
+    done, finished = np.zeros(n, dtype=bool), np.zeros(n, dtype=bool)
+    sums = {key: np.zeros(n) for key in ("abs_dw", "abs_dv", "deviation", "progress", "lap", "distance")}
+    steps = np.zeros(n, dtype=np.int64)
+    prev_w, prev_v = np.zeros(n), np.zeros(n)
+    with tqdm(total=n, desc=desc, unit="ep", file=sys.stderr, leave=False) as bar:
+        for t in range(max_steps):
+            w, v = policy.command(obs, theta, has_pair)
+            w, v = np.where(done, 0.0, w), np.where(done, 0.0, v)
+            obs, _, terminated, truncated, info = sim.step(w, v)
+            active = ~done
+            if t > 0:
+                sums["abs_dw"] += np.where(active, np.abs(w - prev_w), 0.0)
+                sums["abs_dv"] += np.where(active, np.abs(v - prev_v), 0.0)
+            sums["deviation"] += np.where(active, np.abs(info["deviation"]), 0.0)
+            steps += active
+            prev_w, prev_v = w, v
+            ended = active & (terminated | truncated)
+            finished |= ended & info["finished"]
+            for key, value in (("progress", np.where(info["finished"], 1.0, info["progress"])),
+                               ("lap", info["lap_time_s"]), ("distance", info["distance_units"])):
+                sums[key] = np.where(active, value, sums[key])  # kept from a robot's last step
+            done |= ended
+            theta, has_pair = info["theta"], info["has_pair"]
+            bar.update(int(ended.sum()))
+            if done.all():
+                break
+    return [
+        {**e.labels, "spec": e.spec, "start": e.start, "finished": bool(finished[i]),
+         "progress": float(sums["progress"][i]), "steps": int(steps[i]),
+         "lap_time_s": float(sums["lap"][i]) if finished[i] else float("nan"),
+         "distance_units": float(sums["distance"][i]), "sum_abs_dw": float(sums["abs_dw"][i]),
+         "sum_abs_dv": float(sums["abs_dv"][i]), "sum_deviation": float(sums["deviation"][i])}
+        for i, e in enumerate(episodes)
+    ]
+
+
+def summarise_race(rows: list[dict]) -> dict:
+    """summarise's fields, the finishes per start, and lap_time_s, avg_speed_m_s (None without a finished
+    run) and speed_jitter_m_s."""
+    done = [r for r in rows if r["finished"]]
+    transitions = sum(max(r["steps"] - 1, 0) for r in rows)
+    lap = float(np.mean([r["lap_time_s"] for r in done])) if done else None
+    speed = (float(np.mean([r["distance_units"] / r["lap_time_s"] for r in done])) * C.UNIT_LENGTH_M
+             if done else None)
+    return summarise(rows) | {
+        "finishes_per_start": finishes_per_start(rows),
+        "lap_time_s": lap,
+        "avg_speed_m_s": speed,
+        "speed_jitter_m_s": sum(r["sum_abs_dv"] for r in rows) / max(transitions, 1) * C.UNIT_LENGTH_M,
+    }
+
+
+def race_groups(batches, label: str, noise: bool, condition: EvaluationSetting, runs: int) -> dict[str, dict]:
+    """The race suite's groups (evaluate.py's suite interface): one batch of every RACE_GROUPS episode."""
+    groups = RACE_GROUPS
+    rows = run_race_batch(batches.policy, race_episodes(groups, runs), noise=noise, condition=condition,
+                          seed=batches.next_seed(), max_steps=batches.max_steps, desc=f"race, {label}",
+                          conditions=batches.conditions, speed_scale=batches.speed_scale)
+    by_group = group_by(rows, "group")
+    return {f"{label}, {name}": summarise_race(by_group[(name,)]) for name, _ in groups}
+
+
+def race_markdown(data: dict) -> list[str]:
+    """The race suite's table: one row per group."""
+    head = ("| group | episodes | L | C | R | Finish % | lap time s | avg speed m/s | AVG Distance % | "
+            "jitter rad/s | speed jitter m/s | deviation units | mean steps |")
+    lines = [f"### race ({data['runs']} run(s) per track and start, finish line, the policy's speed)", "",
+             head, "|" + "---|" * (head.count("|") - 1)]
+    for name, g in data["groups"].items():
+        starts = g["finishes_per_start"]
+        cells = [name, str(g["episodes"]), *(str(starts[s]) for s in STARTS), f"{g['finish_pct']:.2f}",
+                 _maybe(g["lap_time_s"], ".2f"), _maybe(g["avg_speed_m_s"], ".3f"),
+                 f"{g['avg_distance_pct']:.2f}", f"{g['jitter']:.4f}", f"{g['speed_jitter_m_s']:.4f}",
+                 f"{g['deviation']:.3f}", f"{g['mean_steps']:.1f}"]
+        lines.append("| " + " | ".join(cells) + " |")
+    return [*lines, ""]
+
+
+def _maybe(value, spec: str) -> str:
+    return "-" if value is None else format(value, spec)
