@@ -9,7 +9,7 @@ import numpy as np
 
 from offline.world.camera import OCCLUDER_SPAN
 from offline.world.centerline import MIN_LENGTH2
-from offline.world.rules import world_window
+from offline.world.rules import finish_crossing, finish_line, world_window
 from offline.world.track import START_OFFSETS, Track, TrackSpecError
 from onboard.errors import ConfigError
 
@@ -40,11 +40,21 @@ class TrackBank:
         self._lay_markers()
         self._lay_centerlines()
         self.num_pairs = np.array([tr.num_pairs for tr in self.tracks])
+        lines = [finish_line(tr) for tr in self.tracks]  # the fields of each track's FinishLine, (T, ...)
+        self.finish_point = np.array([f.point for f in lines])
+        self.finish_forward = np.array([f.forward for f in lines])
+        self.finish_half_length = np.array([f.half_length for f in lines])
+        self.finish_armed_s = np.array([f.armed_s for f in lines])
         self.start = np.zeros((t, 3, 3))  # (track, L/C/R, x y yaw)
         for i, tr in enumerate(self.tracks):
             for k, name in enumerate(START_NAMES):
                 self.start[i, k] = tr.start_pose(name)
         self.occlusion_offsets = range(1, min(OCCLUDER_SPAN, self.window - 1) + 1)  # within the window
+
+    def finish_crossing(self, tr: np.ndarray, before_xy: np.ndarray, xy: np.ndarray, s: np.ndarray):
+        """rules.finish_crossing of robots on tracks tr (N,) stepping from before_xy to xy (N, 2)."""
+        return finish_crossing(before_xy, xy, s, self.finish_point[tr], self.finish_forward[tr],
+                               self.finish_half_length[tr], self.finish_armed_s[tr])
 
     def _lay_windows(self, camera_range: float) -> None:
         """candidates (T * Kc, K + F): the markers that exist at each piece, as rows of the track's
@@ -97,6 +107,31 @@ class TrackBank:
         self.pieces = self.pieces.reshape(6, -1)
         self.passed_at_piece = self.passed_at_piece.reshape(-1)
         self.next_pair_s = self.next_pair_s.reshape(rows, -1)
+
+
+class FirstViews:
+    """When a reset draws nothing at random (no track noise, no detection noise or dropout, no latency,
+    no conditions), the first view from a start is the same every episode: the simulator works it out
+    once per (track, start) and copies it from then on (the cost is in docs/simulator.md)."""
+
+    def __init__(self, num_tracks: int, state: dict[str, np.ndarray]):
+        self.known = np.zeros((num_tracks, len(START_NAMES)), dtype=bool)
+        self.views = {name: np.zeros((num_tracks, len(START_NAMES), *a.shape[1:]), dtype=a.dtype)
+                      for name, a in state.items()}
+
+    def fill(self, rows: np.ndarray, tr: np.ndarray, start: np.ndarray, state: dict[str, np.ndarray],
+             work_out) -> None:
+        """The per-robot arrays of `state` at rows (on tracks tr, starts start): those seen before copied,
+        the others worked out by work_out(rows) (which writes into `state`) and remembered."""
+        known = self.known[tr, start]
+        if not known.all():
+            new = ~known
+            work_out(rows[new])
+            for name, values in state.items():
+                self.views[name][tr[new], start[new]] = values[rows[new]]
+            self.known[tr[new], start[new]] = True
+        for name, values in state.items():
+            values[rows[known]] = self.views[name][tr[known], start[known]]
 
 
 def start_codes(starts, n: int) -> np.ndarray | None:

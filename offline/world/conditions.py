@@ -15,9 +15,10 @@ ideal (under ideal it moves a unicycle at the constant forward speed, the comman
 once, and observes the pose it moved to). Each robot draws its own ConditionSample per episode:
 
 - the limiter (when the conditions' ``acceleration_limits``): each step the commanded (v, w) - v the
-  training speed, w the action - goes through kobuki.kinematics limit_acceleration over the step
-  (0.2 s) from the velocity the robot had, as the Kobuki driver ramps it at 50 Hz; the robot moves at
-  the mean of the two, the ramp being linear within a step. Each episode starts from rest;
+  training speed or the racing action's, w the action's - goes through kobuki.kinematics
+  limit_acceleration over the step (0.2 s) from the velocity the robot had, as the Kobuki driver
+  ramps it at 50 Hz; the robot moves at the mean of the two, the ramp being linear within a step.
+  Each episode starts from rest;
 - latency: the frame a command is computed from shows the pose ``latency`` before the command lands.
   The step's arc (closed form, from the step's start pose) is evaluated twice: for the whole step (the
   true pose: progress and the crash rule) and for step - latency (the capture pose: what the camera
@@ -227,11 +228,13 @@ class Dynamics:
         return Sight.of_arrays(exposure_ms, self.gain[rows], self.light[rows],
                                self.v_m_s[rows] / C.UNIT_LENGTH_M, self.w_rad_s[rows])
 
-    def move(self, pose: np.ndarray, w_rad_s: np.ndarray, moving: np.ndarray | None = None) -> None:
+    def move(self, pose: np.ndarray, w_rad_s: np.ndarray, moving: np.ndarray | None = None,
+             v_units_s: np.ndarray | None = None) -> None:
         """One step: pose (N, 3) becomes the true pose in place, capture_pose the pose latency earlier.
-        Robots not ``moving`` (finished, standing still) are commanded zero."""
-        target_v, target_w = scale_command(np.full(len(pose), FULL_SPEED_M_S),
-                                           np.asarray(w_rad_s, dtype=np.float64), self.speed_scale)
+        The command is (v_units_s (N,), None: the constant training speed; w_rad_s); robots not
+        ``moving`` (finished, standing still) are commanded zero."""
+        v_m_s = np.full(len(pose), FULL_SPEED_M_S) if v_units_s is None else v_units_s * C.UNIT_LENGTH_M
+        target_v, target_w = scale_command(v_m_s, np.asarray(w_rad_s, dtype=np.float64), self.speed_scale)
         if moving is not None:
             target_v, target_w = np.where(moving, target_v, 0.0), np.where(moving, target_w, 0.0)
         if self.conditions.acceleration_limits:

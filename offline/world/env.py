@@ -3,6 +3,9 @@
 - ``racer/ArucoTrack-v0``: one robot, continuous action a in [-1, 1] (float32, shape (1,)) ->
   a * TD3_MAX_ANGULAR_VELOCITY rad/s.
 - ``racer/ArucoTrackDiscrete-v0``: one robot, Discrete(2) -> DQN_ANGULAR_VELOCITIES (index 0 left).
+- ``action="race"`` (continuous envs): a in [-1, 1]^2 (float32, shape (2,)) -> steering and speed by
+  contract.race_speeds (w = a0 * RACE_MAX_ANGULAR_VELOCITY, v = (a1 + 1) / 2 * RACE_MAX_SPEED_UNITS_S);
+  "steer" (the default) drives at the constant 0.5 units/s.
 - ``gymnasium.make_vec("racer/ArucoTrack-v0", num_envs=N)`` (or the Discrete id) gives
   ArucoTrackVectorEnv: N robots stepped by one BatchSim, auto-reset in the same step
   (metadata["autoreset_mode"] = SAME_STEP, the last observation in info["final_obs"]);
@@ -18,15 +21,19 @@ view (rad); 0 without a pair.
 Episode ends: terminated when the finish marker is detected (finished), when the robot comes within
 0.5 units of a marker (crashed, contract.CRASH_DISTANCE_UNITS) or after 10 steps in a row without a
 pair (lost, contract.PAIR_WATCHDOG_STEPS); truncated after max_steps (2000). A step is 0.2 s at
-0.5 units/s (offline/world/sim.py tells the step's physics).
+0.5 units/s (offline/world/sim.py tells the step's physics). ``finish="line"`` ends a run on crossing the
+finish line instead of on seeing the finish marker (offline/world/rules.py).
 Types: the reward a Python float; terminated / truncated Python bools; info holds Python scalars:
-finished, crashed, lost, progress, deviation, has_pair, theta, episode_steps, episode_reward. The
+finished, crashed, lost, progress, deviation, has_pair, theta, episode_steps, episode_reward,
+distance_units and lap_time_s (the vector env: NaN before the finish line is crossed; the single env
+has the key only once it is). The
 single envs' reset info holds has_pair and theta of the first observation (what the pursuit baseline
 steers by).
 
 Constructor keywords (both): track (a spec, a list of specs of which each episode races a random
 one, or None for two random segments per episode), noise (track noise), camera (preset name or
-CameraModel), start ("random", "L", "C", "R"), width, max_steps; the vector env also workers.
+CameraModel), start ("random", "L", "C", "R"), width, max_steps, action, finish; the vector env also
+workers.
 reset(options=...) takes the same names (track, noise, camera, start) for that episode (the vector
 env: for every robot).
 """
@@ -45,8 +52,9 @@ from offline.world.sim import BatchSim
 from onboard import contract as C
 
 INFO_KEYS = ("finished", "crashed", "lost", "progress", "deviation", "has_pair", "theta", "episode_steps")
-INFO_KEYS += ("episode_reward",)
+INFO_KEYS += ("episode_reward", "lap_time_s", "distance_units")
 OPTION_KEYS = ("track", "noise", "camera", "start")
+ACTIONS = ("steer", "race")
 
 
 def observation_space() -> gym.spaces.Box:
@@ -55,10 +63,12 @@ def observation_space() -> gym.spaces.Box:
     return gym.spaces.Box(low, high, dtype=np.float32)
 
 
-def action_space(discrete: bool) -> gym.spaces.Space:
+def action_space(discrete: bool, action: str = "steer") -> gym.spaces.Space:
+    if action not in ACTIONS or (discrete and action == "race"):
+        raise ValueError(f"action {action!r}: use 'steer', or 'race' with continuous actions")
     if discrete:
         return gym.spaces.Discrete(len(C.DQN_ANGULAR_VELOCITIES))
-    return gym.spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
+    return gym.spaces.Box(-1.0, 1.0, shape=(2 if action == "race" else 1,), dtype=np.float32)
 
 
 def angular_velocity(action, discrete: bool) -> np.ndarray:
@@ -67,12 +77,30 @@ def angular_velocity(action, discrete: bool) -> np.ndarray:
     return C.dqn_angular_velocity(flat) if discrete else C.td3_angular_velocity(flat)
 
 
+def commands(action, discrete: bool, kind: str) -> tuple[np.ndarray, np.ndarray | None]:
+    """Actions -> (angular velocity (N,) rad/s, speed (N,) units/s or None: the constant speed)."""
+    if kind == "race":
+        return C.race_speeds(np.asarray(action).reshape(-1, 2))
+    return angular_velocity(action, discrete), None
+
+
+def single_info(info: dict) -> dict[str, Any]:
+    """One robot's step info as Python scalars; lap_time_s only once the finish line is crossed (NaN
+    would make two equal steps' infos unequal)."""
+    out = {k: info[k].item() for k in INFO_KEYS}  # one robot: each array holds one value
+    if np.isnan(out["lap_time_s"]):
+        del out["lap_time_s"]
+    return out
+
+
 class _SimSettings:
     """The simulator settings of an env, with per-episode overrides from reset options."""
 
-    def __init__(self, track, noise, camera, start, width, max_steps, *, autoreset: bool, workers: int = 1):
+    def __init__(self, track, noise, camera, start, width, max_steps, *, autoreset: bool, workers: int = 1,
+                 finish: str = "seen"):
         self.defaults = {"track": track, "noise": bool(noise), "camera": camera, "start": start}
         self.width, self.max_steps, self.autoreset = float(width), int(max_steps), autoreset
+        self.finish = finish
         self.workers = int(workers)
         self._sims: dict[tuple, BatchSim | ParallelBatchSim] = {}
 
@@ -97,6 +125,7 @@ class _SimSettings:
                 width=self.width,
                 max_steps=self.max_steps,
                 autoreset=self.autoreset,
+                finish=self.finish,
                 track_assignment="random",  # a list of specs: each episode races one of them
             )
         return self._sims[key]
@@ -124,12 +153,16 @@ class ArucoTrackEnv(gym.Env):
         width: float = 2.0,
         max_steps: int = C.MAX_EPISODE_STEPS,
         render_mode: str | None = None,
+        action: str = "steer",
+        finish: str = "seen",
     ):
         if render_mode is not None:
             raise ValueError(f"render_mode {render_mode!r} is not supported (use `racer track show`)")
         self.observation_space = observation_space()
-        self.action_space = action_space(self.discrete)
-        self._settings = _SimSettings(track, noise, camera, start, width, max_steps, autoreset=False)
+        self.action_space = action_space(self.discrete, action)
+        self.action = action
+        self._settings = _SimSettings(track, noise, camera, start, width, max_steps, autoreset=False,
+                                      finish=finish)
         self._sim = self._settings.sim(1, None)
 
     @property
@@ -145,13 +178,13 @@ class ArucoTrackEnv(gym.Env):
         return obs[0], {"has_pair": bool(has_pair[0]), "theta": float(theta[0])}
 
     def step(self, action):
-        obs, r, terminated, truncated, info = self._sim.step(angular_velocity(action, self.discrete))
+        obs, r, terminated, truncated, info = self._sim.step(*commands(action, self.discrete, self.action))
         return (
             obs[0],
             float(r[0]),
             bool(terminated[0]),
             bool(truncated[0]),
-            {k: info[k].item() for k in INFO_KEYS},  # one robot: each array holds one value
+            single_info(info),
         )
 
 
@@ -179,16 +212,19 @@ class ArucoTrackVectorEnv(VectorEnv):
         max_steps: int = C.MAX_EPISODE_STEPS,
         workers: int = 1,
         render_mode: str | None = None,
+        action: str = "steer",
+        finish: str = "seen",
     ):
         if render_mode is not None:
             raise ValueError(f"render_mode {render_mode!r} is not supported")
         self.num_envs = int(num_envs)
         self.single_observation_space = observation_space()
-        self.single_action_space = action_space(self.discrete)
+        self.single_action_space = action_space(self.discrete, action)
+        self.action = action
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self._settings = _SimSettings(
-            track, noise, camera, start, width, max_steps, autoreset=True, workers=workers
+            track, noise, camera, start, width, max_steps, autoreset=True, workers=workers, finish=finish
         )
         self._sim = self._settings.sim(self.num_envs, None)
 
@@ -204,7 +240,7 @@ class ArucoTrackVectorEnv(VectorEnv):
         return self._sim.reset(seed=seed), {}
 
     def step(self, actions):
-        obs, r, terminated, truncated, info = self._sim.step(angular_velocity(actions, self.discrete))
+        obs, r, terminated, truncated, info = self._sim.step(*commands(actions, self.discrete, self.action))
         infos: dict[str, Any] = {}
         everyone = np.ones(self.num_envs, dtype=bool)
         for k in INFO_KEYS:

@@ -44,7 +44,8 @@ _STEP_DTYPES = {
     "obs": np.float32, "reward": np.float64, "terminated": np.bool_, "truncated": np.bool_,
     "finished": np.bool_, "crashed": np.bool_, "lost": np.bool_, "progress": np.float64,
     "deviation": np.float64, "has_pair": np.bool_, "theta": np.float32, "episode_steps": np.int64,
-    "episode_reward": np.float64, "final_obs": np.float32,
+    "episode_reward": np.float64, "final_obs": np.float32, "lap_time_s": np.float64,
+    "distance_units": np.float64,
 }
 STEP_FIELDS = tuple(
     (name, dtype, (C.OBS_SIZE,) if name.endswith("obs") else ()) for name, dtype in _STEP_DTYPES.items()
@@ -99,7 +100,7 @@ class _Shard:
 
     def __init__(self, rows: slice, num_envs: int, sim_kwargs: dict, actions, outputs):
         self.sim = BatchSim(rows.stop - rows.start, **sim_kwargs)
-        self.w = np.frombuffer(actions, np.float64)[rows]
+        self.w, self.v = np.frombuffer(actions, np.float64).reshape(2, num_envs)[:, rows]
         block = np.frombuffer(outputs, np.uint8)
         self.out = {name: array[rows] for name, array in _views(block, _layout(num_envs)[0]).items()}
 
@@ -108,7 +109,7 @@ class _Shard:
         if command == "reset":
             out["obs"][:] = self.sim.reset(seed=arg)
             return
-        obs, r, terminated, truncated, info = self.sim.step(self.w)
+        obs, r, terminated, truncated, info = self.sim.step(self.w, self.v if arg else None)
         out["obs"][:], out["reward"][:] = obs, r
         out["terminated"][:], out["truncated"][:] = terminated, truncated
         for name, _, _ in STEP_FIELDS[4:]:
@@ -156,7 +157,8 @@ class ParallelBatchSim:
     workers - 1 worker processes).
 
     Keywords are BatchSim's (tracks, starts, track_noise, camera, width, max_steps, seed, autoreset,
-    track_assignment). Returns the same arrays as BatchSim (fresh ones each call, robots in order).
+    track_assignment, conditions, speed_scale, finish). Returns the same arrays as BatchSim (fresh
+    ones each call, robots in order).
     Use as a context manager or call close(); the workers also stop when it is garbage collected or
     the interpreter exits. An exception in any shard is raised here (a worker's with its traceback as
     a note), after which the simulator is closed.
@@ -180,9 +182,9 @@ class ParallelBatchSim:
         bounds = np.linspace(0, n, w + 1).astype(int)
         self._shards = [slice(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
         self._layout, size = _layout(n)
-        self._actions = mp.RawArray("d", n)  # float64 angular velocities, rad/s
+        self._actions = mp.RawArray("d", 2 * n)  # float64 angular velocities, rad/s, then speeds, units/s
         self._outputs = mp.RawArray("B", size)
-        self._w = np.frombuffer(self._actions, np.float64)
+        self._w, self._v = np.frombuffer(self._actions, np.float64).reshape(2, n)
         self._block = np.frombuffer(self._outputs, np.uint8)
         ctx = mp.get_context("forkserver")
         ctx.set_forkserver_preload([__name__])  # numpy and the simulator, imported once by the server
@@ -220,12 +222,15 @@ class ParallelBatchSim:
         self._run_local("reset", seeds[0])
         return _views(self._block, self._layout)["obs"].copy()
 
-    def step(self, angular_velocity_rad_s):
-        """BatchSim.step for all N robots: w (N,) rad/s (or one value for all) -> (obs, reward,
-        terminated, truncated, info), each of N rows."""
+    def step(self, angular_velocity_rad_s, linear_speed_units_s=None):
+        """BatchSim.step for all N robots: w (N,) rad/s and v (N,) units/s (None: the constant speed),
+        or one value for all -> (obs, reward, terminated, truncated, info), each of N rows."""
         self._w[:] = angular_velocity_rad_s  # raises here on a bad shape, before any worker moves
-        self._send([("step", None)] * (self.workers - 1))
-        self._run_local("step", None)
+        learned_speed = linear_speed_units_s is not None
+        if learned_speed:
+            self._v[:] = linear_speed_units_s
+        self._send([("step", learned_speed)] * (self.workers - 1))
+        self._run_local("step", learned_speed)
         # One copy of the whole output block: the caller's arrays outlive the next step.
         fields = _views(self._block.copy(), self._layout)
         info = {name: fields[name] for name, _, _ in STEP_FIELDS[4:]}

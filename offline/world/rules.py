@@ -1,5 +1,5 @@
 """The world's rules, shared by the simulator (offline/world/sim.py) and the software in the loop
-(offline/sil/world.py): the world window, the crash rule and the ends of an episode.
+(offline/sil/world.py): the world window, the crash rule, the finish line and the ends of an episode.
 
 World window (:func:`world_window`): the markers that exist for a robot. Two kinds -
   - the window: from WORLD_BEHIND units behind the robot to the camera's max range + WORLD_AHEAD
@@ -19,6 +19,13 @@ before that matters. The camera model (offline/world/camera.py) then decides wha
 Crash: the true distance from the robot to a marker that exists for it is <= CRASH_DISTANCE_UNITS.
 Episode ends (the paper): finished when the finish marker is detected; crashed (above, unless
 finished); lost after PAIR_WATCHDOG_STEPS consecutive steps without a marker pair.
+
+The finish rule (FINISH_RULES): "seen" is the paper's, above. "line" (racing) finishes a run when the
+robot crosses the finish line (:class:`FinishLine`, :func:`finish_crossing`): the segment through the
+finish marker square to the centre line's last direction, crossed forward once the robot has passed the
+last pair. The finish marker stands on the centre line, so under "line" it is the line's sign and no
+obstacle (:func:`crash_rule`'s ids), and the pair watchdog also takes the finish marker in view as
+a sight to steer by: the home stretch has no pairs.
 """
 
 from __future__ import annotations
@@ -29,7 +36,9 @@ import numpy as np
 
 from offline.world.track import CENTERLINE_STEP, Track
 from onboard import contract as C
+from onboard.errors import ConfigError
 
+FINISH_RULES = ("seen", "line")
 STEP_S = 1.0 / C.CONTROL_RATE_HZ
 STEP_UNITS = C.LINEAR_SPEED_UNITS_S * STEP_S  # 0.1 units per step
 WORLD_BEHIND = 1.0  # units of track behind the robot that exist for it (none behind it is seen or hit)
@@ -102,9 +111,13 @@ def lap_length(track: Track) -> float | None:
     return float(track.centerline_s[closes[0]]) if closes.size else None
 
 
-def crash_rule(distance2: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def crash_rule(distance2: np.ndarray, ids: np.ndarray | None = None) -> tuple[np.ndarray, ...]:
     """The crash rule over squared true distances (K, R) from each robot to the markers that exist for
-    it (units^2): (nearest marker's row (R,), its squared distance (R,), crashed (R,) bool)."""
+    it (units^2): (nearest marker's row (R,), its squared distance (R,), crashed (R,) bool). ids (K, R):
+    the markers' ids under the finish rule "line", whose finish marker is no obstacle (the line's sign);
+    None: every marker is one."""
+    if ids is not None:
+        distance2 = np.where(ids == C.FINISH_ID, np.float32(np.inf), distance2)
     nearest = np.argmin(distance2, axis=0)
     nearest2 = np.take_along_axis(distance2, nearest[None], axis=0)[0]
     return nearest, nearest2, nearest2 <= C.CRASH_DISTANCE_UNITS**2
@@ -115,3 +128,66 @@ def episode_ends(finished: np.ndarray, crashed: np.ndarray, steps_without_pair: 
     crashed = crashed & ~finished
     lost = (steps_without_pair >= C.PAIR_WATCHDOG_STEPS) & ~finished & ~crashed
     return finished, crashed, lost, finished | crashed | lost
+
+
+def check_finish_rule(finish: str) -> str:
+    """The finish rule's name; ConfigError unless one of FINISH_RULES."""
+    if finish not in FINISH_RULES:
+        raise ConfigError(f"unknown finish rule {finish!r}: use one of {', '.join(FINISH_RULES)}")
+    return finish
+
+
+@dataclass(frozen=True)
+class FinishLine:
+    """A track's finish line (units): the segment through the finish marker's designed position, square
+    to the centre line's last direction, reaching half_length either side of it (a track width: never
+    to another part of the track). A crossing counts going `forward` from arc length armed_s on."""
+
+    point: np.ndarray  # (2,) the finish marker's designed position
+    forward: np.ndarray  # (2,) unit vector: the centre line's direction at the finish
+    half_length: float
+    armed_s: float  # the last pair's midpoint along the centre line
+
+
+def finish_line(track: Track) -> FinishLine:
+    """The finish line of `track` (on the ovals over the lap's start: armed only on the lap's last pair)."""
+    ends = track.centerline[np.hypot(*(track.centerline - track.finish_xy).T) > CLOSED_TOLERANCE]
+    direction = track.finish_xy - ends[-1]
+    return FinishLine(np.asarray(track.finish_xy, dtype=np.float64), direction / np.hypot(*direction),
+                      float(track.width), float(track.pair_s[-1]))
+
+
+def finish_crossing(prev_xy, xy, s, point, forward, half_length, armed_s) -> np.ndarray:
+    """The fraction (0, 1] of the straight path prev_xy -> xy (N, 2) at which each robot crosses the
+    finish line forward, NaN where it does not; s (N,) the robot's arc length along the centre line at xy.
+    The line's point, forward (N, 2), half_length and armed_s (N,) per robot (FinishLine's fields)."""
+    before = np.einsum("nj,nj->n", prev_xy - point, forward)  # signed distance past the line, units
+    after = np.einsum("nj,nj->n", xy - point, forward)
+    crosses = (before < 0.0) & (after >= 0.0) & (s >= armed_s)
+    fraction = np.where(crosses, before / np.where(crosses, before - after, -1.0), np.nan)
+    at = prev_xy + np.where(crosses, fraction, 0.0)[:, None] * (xy - prev_xy) - point
+    along_line = np.abs(at[:, 0] * forward[:, 1] - at[:, 1] * forward[:, 0])
+    return np.where(along_line <= half_length, fraction, np.nan)
+
+
+class LapClock:
+    """Per robot: the path length driven this episode (units, up to the finish line once crossed) and
+    the lap time (s, from the episode's start to the crossing, interpolated within the step; NaN
+    before it)."""
+
+    def __init__(self, num_envs: int):
+        self.distance_units = np.zeros(num_envs)
+        self.lap_time_s = np.full(num_envs, np.nan)
+
+    def start(self, rows) -> None:
+        self.distance_units[rows] = 0.0
+        self.lap_time_s[rows] = np.nan
+
+    def advance(self, prev_xy, xy, steps, fraction) -> np.ndarray:
+        """One step from prev_xy to xy (N, 2), `steps` (N,) the episode's steps including this one,
+        `fraction` finish_crossing's. Returns crossed (N,) bool: the line crossed for the first time."""
+        running = np.isnan(self.lap_time_s)
+        crossed = running & ~np.isnan(fraction)
+        self.distance_units += np.where(crossed, fraction, running) * np.hypot(*(xy - prev_xy).T)
+        self.lap_time_s = np.where(crossed, (steps - 1 + fraction) * STEP_S, self.lap_time_s)
+        return crossed

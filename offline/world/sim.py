@@ -2,17 +2,17 @@
 
 One ``step`` is the world's physics and rules, in this order, with array operations over the whole
 batch, never a Python loop over robots:
-1. move: a unicycle at CONTROL_RATE_HZ with constant forward speed LINEAR_SPEED_UNITS_S (0.1 units per
-   step), turned by the action's angular velocity; the pose is the camera's optical centre on the
-   ground, the camera looks along the yaw. Each robot's arc length follows it along its track's centre
-   line (offline/world/centerline.py);
+1. move: a unicycle at CONTROL_RATE_HZ at each robot's forward speed (by default the constant
+   LINEAR_SPEED_UNITS_S, 0.1 units per step), turned by the action's angular velocity; the pose is the
+   camera's optical centre on the ground, the camera looks along the yaw. Its arc length follows it along
+   the centre line (offline/world/centerline.py), its LapClock the path and the finish line (rules.py);
 2. see: the camera model (offline/world/camera.py) over the markers that exist for the robot (the
    world window, offline/world/rules.py), optionally with noise, dropout and latency (the policy sees
    older detections; the crash rule uses the true pose);
 3. observe and reward with the robot's own functions (onboard/perception/state.py): the observation,
    the marker pair, the reward 10 cos(6 theta) clipped at 0 toward the pair's midpoint;
-4. end: finished, crashed or lost (offline/world/rules.py); truncated after max_steps; finished robots
-   start their next episode (autoreset) or stand still.
+4. end: finished (the finish rule "seen" or "line"), crashed or lost (offline/world/rules.py); truncated
+   after max_steps; finished robots start their next episode (autoreset) or stand still.
 Under ``conditions`` other than ideal or a ``speed_scale`` (v and w scaled) motion, sight and marker
 placement follow offline/world/conditions.py. Every random draw comes from the simulator's seeded generator.
 """
@@ -25,11 +25,11 @@ from functools import lru_cache
 
 import numpy as np
 
-from offline.world.bank import ID_DTYPE, TrackBank, check_sim_arguments, start_codes
+from offline.world.bank import ID_DTYPE, FirstViews, TrackBank, check_sim_arguments, start_codes
 from offline.world.camera import CameraModel, Latency, camera_model, see
 from offline.world.centerline import near_pieces, pairs_passed, project
 from offline.world.conditions import Dynamics, misplace, true_distance2
-from offline.world.rules import STEP_S, STEP_UNITS, crash_rule, episode_ends
+from offline.world.rules import STEP_S, STEP_UNITS, LapClock, check_finish_rule, crash_rule, episode_ends
 from offline.world.track import TWO_SEGMENT_SPECS, Track, apply_track_noise, build_track
 from onboard import contract as C
 from onboard.perception.state import build_state, find_pair, finish_seen, reward
@@ -55,6 +55,8 @@ class BatchSim:
     autoreset: a finished robot starts its next episode at once; the step returns that episode's first
     observation and info["final_obs"] the last one. Without autoreset a finished robot stands still,
     keeps returning its final observation and flags with zero reward until reset().
+    finish: "seen" (the paper: the finish marker in view ends the run) or "line" (the run ends on
+    crossing the finish line; offline/world/rules.py).
     """
 
     def __init__(
@@ -72,6 +74,7 @@ class BatchSim:
         track_assignment: str = "cycle",
         conditions="ideal",  # a name, or a Conditions of offline/world/conditions.py
         speed_scale: float = 1.0,  # v and w x this (the robot slowed for its camera, as the paper's)
+        finish: str = "seen",
     ):
         tracks = check_sim_arguments(num_envs, tracks, track_assignment)
         self.num_envs = n = int(num_envs)
@@ -80,6 +83,7 @@ class BatchSim:
         self.max_steps = int(max_steps)
         self.track_noise = bool(track_noise)
         self.autoreset = bool(autoreset)
+        self.finish = check_finish_rule(finish)
         self.random_tracks = tracks is None or track_assignment == "random"
         specs = TWO_SEGMENT_SPECS if tracks is None else list(tracks)
         self._bank = TrackBank(specs, [_cached_track(s, self.width) for s in specs], self.camera.max_range)
@@ -91,7 +95,9 @@ class BatchSim:
         self._init_robots()
         self._seen = self._pose if self._dynamics is None else self._dynamics.capture_pose  # the camera's
         self._init_markers()
-        self._init_first_views()
+        cam = self.camera  # first views remembered per (track, start) when a reset draws nothing at random
+        drawn = self.track_noise or cam.noise_per_unit or cam.dropout or self._latency or self._dynamics
+        self._first_views = None if drawn else FirstViews(len(self._bank.specs), self._first_view_state())
 
     def _init_robots(self) -> None:
         """Per-robot state: track, pose, place on the centre line, episode counters, last observation."""
@@ -112,6 +118,7 @@ class BatchSim:
         self._has_pair = np.zeros(n, dtype=bool)  # the marker pair in self._obs's detections
         self._theta = np.zeros(n)
         self._latency = Latency(self.camera.latency_steps) if self.camera.latency_steps else None
+        self._laps = LapClock(n)
 
     def _init_markers(self) -> None:
         """Per-robot copies of their track's markers (each episode may noise them afresh): x, y, normal
@@ -125,19 +132,6 @@ class BatchSim:
         self._cache = np.zeros((5, k, n), dtype=np.float32)  # the same, for the markers that exist now
         self._cache_ids = np.full((k, n), -1, dtype=ID_DTYPE)
         self._cache_key = np.full(n, -1, dtype=np.int64)  # the bank's window_key each cache column holds
-
-    def _init_first_views(self) -> None:
-        """When a reset draws nothing at random (no track noise, no detection noise or dropout, no
-        latency), the first view from a start is the same every episode: it is worked out once per
-        track and start and copied from then on (the cost is in docs/simulator.md)."""
-        self._first_views = None  # per (track, start): each of _first_view_state()'s values
-        cam = self.camera
-        if self.track_noise or cam.noise_per_unit or cam.dropout or self._latency or self._dynamics:
-            return
-        t = len(self._bank.specs)
-        self._first_known = np.zeros((t, 3), dtype=bool)
-        self._first_views = {name: np.zeros((t, 3, *a.shape[1:]), dtype=a.dtype)
-                             for name, a in self._first_view_state().items()}
 
     # --- public ---------------------------------------------------------------------------------
     @property
@@ -195,31 +189,29 @@ class BatchSim:
         self._reset_rows(np.arange(self.num_envs))
         return self._obs.copy()
 
-    def step(self, angular_velocity_rad_s):
-        """Advance every robot one control step (1 / CONTROL_RATE_HZ s) at angular velocity w (N,) rad/s.
+    def step(self, angular_velocity_rad_s, linear_speed_units_s=None):
+        """Advance every robot one control step (1 / CONTROL_RATE_HZ s) at angular velocity w (N,) rad/s
+        and forward speed v (N,) units/s (None: the constant LINEAR_SPEED_UNITS_S); under conditions
+        with acceleration limits both go through the limiter.
 
-        Returns (obs (N, 12) float32, reward (N,), terminated (N,), truncated (N,), info).
+        Returns (obs (N, 12) float32, reward (N,), terminated (N,), truncated (N,), info); info's
+        lap_time_s (N,) s (NaN before the finish line is crossed) and distance_units (N,) the path
+        driven this episode (up to the line), so the average speed is their ratio.
         """
-        w = np.asarray(angular_velocity_rad_s, dtype=np.float64)
-        if w.shape != (self.num_envs,):  # a scalar or (1,) for everyone
-            w = np.broadcast_to(w, (self.num_envs,))
-        if self._final is None:  # nobody stands still
-            self._move(w, STEP_UNITS)
-            self._steps += 1
-        else:
-            moving = ~self._done
-            self._move(np.where(moving, w, 0.0), np.where(moving, STEP_UNITS, 0.0), moving)
-            self._steps += moving
+        crossed = self._drive(angular_velocity_rad_s, linear_speed_units_s)
         ids, x, z, valid, distance2 = self._detect(slice(None))
+        obstacle_ids = ids.T if self.finish == "line" else None  # this step's, before any latency
         # (N, K) views of the camera's (K, N) arrays, no copies: the state functions reduce along rows.
         if self._latency is not None:
             ids, x, z, valid = self._latency.delay((ids, x, z, valid))
         obs = build_state(ids, x, z, valid)
         has_pair, _, _, theta, _, _ = find_pair(ids, x, z, valid)
         r = reward(theta, has_pair)
-        self._no_pair = np.where(has_pair, 0, self._no_pair + 1)
-        _, _, touching = crash_rule(distance2)
-        finished, crashed, lost, terminated = episode_ends(finish_seen(ids, valid), touching, self._no_pair)
+        in_view = finish_seen(ids, valid)
+        self._no_pair = np.where(has_pair | (in_view & (self.finish == "line")), 0, self._no_pair + 1)
+        _, _, touching = crash_rule(distance2, obstacle_ids)
+        ends = episode_ends(crossed if self.finish == "line" else in_view, touching, self._no_pair)
+        finished, crashed, lost, terminated = ends
         truncated = (self._steps >= self.max_steps) & ~terminated
         progress = np.where(finished, 1.0, self._progress())
         ends = [obs, r, terminated, truncated, finished, crashed, lost, progress]
@@ -238,6 +230,7 @@ class BatchSim:
             "episode_steps": self._steps.copy(),
             "episode_reward": self._episode_reward.copy(),
             "final_obs": obs.copy(),
+            "lap_time_s": self._laps.lap_time_s.copy(), "distance_units": self._laps.distance_units.copy(),
         }
         # This step's obs becomes the simulator's own before any reset writes first observations into
         # it: the array returned by the previous step belongs to the caller and must not change.
@@ -291,11 +284,12 @@ class BatchSim:
         self._steps[rows] = 0
         self._no_pair[rows] = 0
         self._episode_reward[rows] = 0.0
+        self._laps.start(rows)
         self._place_markers(rows, tr)
         if self._first_views is None:
             self._first_view(rows)
         else:
-            self._remembered_first_view(rows, tr, start)
+            self._first_views.fill(rows, tr, start, self._first_view_state(), self._first_view)
 
     def _place_markers(self, rows: np.ndarray, tr: np.ndarray) -> None:
         """Robots rows' copies of their tracks' markers, noised afresh with track noise."""
@@ -310,19 +304,6 @@ class BatchSim:
         self._bottom[rows] = bank.marker_height[tr] - C.MARKER_SIZE_UNITS / 2.0 - self.camera.height
         self._ids[rows] = bank.marker_ids[tr]
         self._cache_key[rows] = -1
-
-    def _remembered_first_view(self, rows: np.ndarray, tr: np.ndarray, start: np.ndarray) -> None:
-        """The first views of (track, start) worked out before, copied; the others worked out now."""
-        views, per_robot = self._first_views, self._first_view_state()
-        known = self._first_known[tr, start]
-        if not known.all():  # work these out, then remember them
-            new = ~known
-            self._first_view(rows[new])
-            for name, values in per_robot.items():
-                views[name][tr[new], start[new]] = values[rows[new]]
-            self._first_known[tr[new], start[new]] = True
-        for name, values in per_robot.items():
-            values[rows[known]] = views[name][tr[known], start[known]]
 
     def _first_view_state(self) -> dict[str, np.ndarray]:
         """The per-robot arrays that _first_view sets (self._obs is replaced every step: read it now)."""
@@ -339,11 +320,27 @@ class BatchSim:
         self._has_pair[rows], _, _, self._theta[rows], _, _ = find_pair(ids, x, z, valid)
 
     # --- motion and the centre line -------------------------------------------------------------
-    def _move(self, w: np.ndarray, v_step, moving=None) -> None:
-        """Unicycle over one step at the mid-step heading (exact enough at 0.08 rad/step), or dynamics'."""
+    def _drive(self, angular_velocity_rad_s, linear_speed_units_s) -> np.ndarray:
+        """Move the robots that are not standing still one step; returns who crossed the finish line."""
+        w, v = (None if a is None else np.broadcast_to(np.asarray(a, dtype=np.float64), (self.num_envs,))
+                for a in (angular_velocity_rad_s, linear_speed_units_s))  # a scalar or (1,): everyone
+        v_step, before_xy = STEP_UNITS if v is None else v * STEP_S, self._pose[:, :2].copy()
+        if self._final is None:  # nobody stands still
+            self._move(w, v_step, v)
+            self._steps += 1
+        else:
+            moving = ~self._done
+            self._move(np.where(moving, w, 0.0), np.where(moving, v_step, 0.0), v, moving)
+            self._steps += moving
+        fraction = self._bank.finish_crossing(self._track, before_xy, self._pose[:, :2], self._s)
+        return self._laps.advance(before_xy, self._pose[:, :2], self._steps, fraction)
+
+    def _move(self, w: np.ndarray, v_step, v_units_s: np.ndarray | None, moving=None) -> None:
+        """Unicycle over one step at the mid-step heading (exact enough at 0.08 rad/step), or dynamics'
+        (commanded v_units_s through the limiter)."""
         pose = self._pose
         if self._dynamics is not None:
-            self._dynamics.move(pose, w, moving)
+            self._dynamics.move(pose, w, moving, v_units_s)
         else:
             mid_yaw = pose[:, 2] + 0.5 * w * STEP_S
             pose[:, 0] += v_step * np.cos(mid_yaw)

@@ -101,7 +101,7 @@ def test_remembered_first_views_equal_the_worked_out_ones():
         return trace, sim
 
     remembered, sim = run(True)
-    assert sim._first_known.sum() == 9  # all 3 tracks x 3 starts met, each worked out once
+    assert sim._first_views.known.sum() == 9  # all 3 tracks x 3 starts met, each worked out once
     worked_out, _ = run(False)
     for a, b in zip(remembered, worked_out, strict=True):
         for x, y in zip(a, b, strict=True):
