@@ -20,6 +20,7 @@ from typing import Any
 from onboard.errors import ConfigError
 
 KOBUKI_MAX_SPEED_M_S = 0.7  # the base's rated top speed
+FINISH_RULES = ("seen", "line")  # run.finish: the simulator's finish rules (offline/world/rules.py)
 
 
 @dataclass(frozen=True)
@@ -54,6 +55,7 @@ class RunConfig:
     start: str | None = None  # start position: L, C or R
     pairs: int | None = None  # marker pairs of the track (progress = highest pair reached / pairs)
     track_spec: str | None = None  # the simulator's spec of this track (the report derives pairs)
+    finish: str = "seen"  # "seen": stop when the finish marker counts; "line": drive on to the finish line
     autostart: bool = False  # arm the first run at once instead of waiting for button B0
     once: bool = False  # exit after the first run ends
     max_cycles: int | None = None  # exit after this many control cycles
@@ -173,6 +175,8 @@ def _check_ranges(config: DaemonConfig, source: str) -> None:
         raise bad("kobuki.port", "a serial port", config.kobuki.port)
     if r.start is not None and r.start not in ("L", "C", "R"):
         raise bad("run.start", "L, C or R", r.start)
+    if r.finish not in FINISH_RULES:
+        raise bad("run.finish", "seen or line", r.finish)
     if r.pairs is not None and r.pairs < 1:
         raise bad("run.pairs", "an integer >= 1", r.pairs)
     if r.max_cycles is not None and r.max_cycles < 1:

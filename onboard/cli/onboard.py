@@ -28,6 +28,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add("--start", choices=("L", "C", "R"), help="start position [run.start]")
     add("--pairs", type=int, metavar="N", help="marker pairs of the track [run.pairs]")
     add("--track-spec", metavar="SPEC", help="the track's sim spec [run.track_spec]")
+    add("--finish", choices=("seen", "line"), help="finish at the marker's sight or the line [run.finish]")
     add("--speed-scale", type=float, metavar="S", help="deployment/training speed [drive.speed_scale]")
     add("--autostart", action="store_true", default=None, help="arm the first run at once [run.autostart]")
     add("--once", action="store_true", default=None, help="exit when the first run ends [run.once]")
@@ -48,6 +49,7 @@ def _config(args: argparse.Namespace):
             "run.start": args.start,
             "run.pairs": args.pairs,
             "run.track_spec": args.track_spec,
+            "run.finish": args.finish,
             "drive.speed_scale": args.speed_scale,
             "run.autostart": args.autostart,
             "run.once": args.once,

@@ -37,6 +37,7 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
+from onboard import contract as C
 from onboard.camera.frames import Frame
 from onboard.camera.realsense import import_pyrealsense2
 from onboard.clocks import Clock, MonotonicClock
@@ -108,7 +109,9 @@ class Daemon:
             log.warning(note)
         if config.log.record_camera:  # a missing SDK is an error at start, not at the first run
             import_pyrealsense2()
-        self.limits = safety.SafetyLimits(period_s=self.period_s, track_pairs=config.run.pairs)
+        self.limits = safety.SafetyLimits(
+            period_s=self.period_s, track_pairs=config.run.pairs, finish_rule=config.run.finish
+        )
         self.safety = safety.initial_state(autostart=config.run.autostart)
         self.result = DaemonResult()
         self._run: Run | None = None
@@ -228,10 +231,14 @@ class Daemon:
             pair=pair,
             reward=float(reward(theta, has_pair)[0]),
             finish_seen=bool(finish_seen(ids, valid)[0]),
-            nearest_units=float(nearest_distance(x, z, valid)[0]),
+            nearest_units=float(nearest_distance(x, z, self._obstacles(ids, valid))[0]),
         )
         watch.lap("state")
         return seen
+
+    def _obstacles(self, ids, valid):
+        """The detections the proximity stop counts: all, but the finish marker under run.finish = "line"."""
+        return valid & (ids != C.FINISH_ID) if self.config.run.finish == "line" else valid
 
     def decide(self, seen: Perception, watch: Stopwatch) -> Decision:
         """The policy's w, the safety machine's verdict on it, the sensors and the buttons; what to send."""
@@ -254,6 +261,7 @@ class Daemon:
             wheel_drop=sensors.wheel_drop if sensors else 0,
             pressed=pressed,
             policy_error=policy_error,
+            line_crossed=self._run is not None and self._run.laps.line_crossed,
         )
         verdict = safety.evaluate(self.safety, inputs, self.limits)
         self.safety = verdict.state

@@ -34,6 +34,13 @@ pairs *in view* count, not the daemon's current pair (the lowest visible ids): a
 the next lap's pairs 1 and 2 come into view ahead and become the current pair before the finish
 marker does. Without a pair count (a single segment, an unknown track) the finish counts on sight.
 
+The finish line (``SafetyLimits.finish_rule = "line"``, the daemon's ``run.finish``): instead of at the
+sight, the run finishes on the cycle after the finish line (through the finish marker, across the
+track) is crossed, as the lap estimate (onboard/daemon/laps.py, the finish rule above included) has
+it: ``SafetyInputs.line_crossed``. The finish marker then marks the line and is no obstacle: the daemon
+leaves it out of the proximity distance, and a cycle with it in view is a sight for the pair watchdog
+(the home stretch has no pairs), as in the simulator's "line" rule (offline/world/rules.py).
+
 Besides those, ``disarmed`` (B1) and any reason the daemon itself requests with :func:`request_stop`
 (``shutdown`` on SIGTERM/SIGINT, ``max_cycles``).
 
@@ -66,6 +73,7 @@ class SafetyLimits:
     crash_distance_units: float = C.CRASH_DISTANCE_UNITS
     pair_watchdog_steps: int = C.PAIR_WATCHDOG_STEPS
     track_pairs: int | None = None  # marker pairs of the track; None: unknown, the finish counts on sight
+    finish_rule: str = "seen"  # "seen": finish at the sight; "line": at the finish line's crossing
 
     @property
     def max_frame_age_s(self) -> float:
@@ -94,6 +102,7 @@ class SafetyInputs:
     policy_error: str | None = None
     highest_pair_in_view: int = 0  # highest pair k with both markers (ids 2k-1, 2k) detected; 0: none
     frame_error: str | None = None  # the frame could not be used (its size differs from the calibration's)
+    line_crossed: bool = False  # the finish line is behind the robot (onboard/daemon/laps.py estimate)
 
 
 @dataclass(frozen=True)
@@ -140,7 +149,10 @@ def hazard(inputs: SafetyInputs, state: SafetyState, limits: SafetyLimits) -> tu
         return "stale_frame", "no frame"
     if not inputs.frame_age_s <= limits.max_frame_age_s:  # also catches NaN
         return "stale_frame", f"frame {inputs.frame_age_s:.3f} s old"
-    if inputs.finish_seen and state.highest_pair_seen >= limits.finish_from_pair:
+    if limits.finish_rule == "line":
+        if inputs.line_crossed:
+            return "finish", "finish line crossed (odometry since the finish marker's last sight)"
+    elif inputs.finish_seen and state.highest_pair_seen >= limits.finish_from_pair:
         seen = f" after pair {state.highest_pair_seen} of {limits.track_pairs}" if limits.track_pairs else ""
         return "finish", "finish marker seen" + seen
     if inputs.nearest_distance_units <= limits.crash_distance_units:
@@ -170,9 +182,10 @@ def evaluate(state: SafetyState, inputs: SafetyInputs, limits: SafetyLimits = Sa
     if state.mode != ARMED:
         return Verdict(state, move=False)
 
+    sight = inputs.has_pair or (limits.finish_rule == "line" and inputs.finish_seen)
     state = replace(
         state,
-        cycles_without_pair=0 if inputs.has_pair else state.cycles_without_pair + 1,
+        cycles_without_pair=0 if sight else state.cycles_without_pair + 1,
         highest_pair_seen=max(state.highest_pair_seen, inputs.highest_pair_in_view),
     )
     found = hazard(inputs, state, limits)

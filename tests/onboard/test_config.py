@@ -34,6 +34,7 @@ def test_file_values_and_flag_overrides(tmp_path):
         ("[drive]\nsped_scale = 1\n", "drive.sped_scale"),
         ("[drve]\n", "[drve]"),
         ('[run]\nstart = "X"\n', "run.start"),
+        ('[run]\nfinish = "gate"\n', "run.finish"),
         ("[run]\npairs = 0\n", "run.pairs"),
         ("[run]\nautostart = 1\n", "run.autostart"),
         ("[drive]\nlinear_speed_m_s = 2.0\n", "drive.linear_speed_m_s"),

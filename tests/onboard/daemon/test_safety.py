@@ -195,3 +195,27 @@ def test_never_moves_into_a_hazard_and_never_after_a_stop_without_a_new_b0_press
             assert verdict.state.reason == verdict.stopped_now and not verdict.move
             may_move = False
         state = verdict.state
+
+
+LINE = S.SafetyLimits(finish_rule="line")
+
+
+def test_under_the_line_rule_the_finish_is_the_lines_crossing_not_the_markers_sight():
+    seen = S.evaluate(armed(), replace(CLEAR, finish_seen=True), LINE)
+    assert seen.move and seen.stopped_now is None
+    crossed = S.evaluate(seen.state, replace(CLEAR, line_crossed=True), LINE)
+    assert crossed.stopped_now == "finish" and "finish line crossed" in crossed.state.detail
+    # the paper's rule ignores the crossing input and stops at the sight
+    assert S.evaluate(armed(), replace(CLEAR, line_crossed=True)).move
+
+
+def test_under_the_line_rule_the_finish_marker_in_view_is_a_sight_for_the_pair_watchdog():
+    home_stretch = replace(CLEAR, has_pair=False, finish_seen=True)
+    state = armed()
+    for _ in range(3 * C.PAIR_WATCHDOG_STEPS):
+        verdict = S.evaluate(state, home_stretch, LINE)
+        assert verdict.move
+        state = verdict.state
+    for _ in range(C.PAIR_WATCHDOG_STEPS - 1):
+        state = S.evaluate(state, replace(home_stretch, finish_seen=False), LINE).state
+    assert S.evaluate(state, replace(home_stretch, finish_seen=False), LINE).stopped_now == "no_pair"
