@@ -45,7 +45,7 @@ _STEP_DTYPES = {
     "finished": np.bool_, "crashed": np.bool_, "lost": np.bool_, "progress": np.float64,
     "deviation": np.float64, "has_pair": np.bool_, "theta": np.float32, "episode_steps": np.int64,
     "episode_reward": np.float64, "final_obs": np.float32, "lap_time_s": np.float64,
-    "distance_units": np.float64,
+    "distance_units": np.float64, "progress_units": np.float64,
 }
 STEP_FIELDS = tuple(
     (name, dtype, (C.OBS_SIZE,) if name.endswith("obs") else ()) for name, dtype in _STEP_DTYPES.items()

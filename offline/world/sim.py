@@ -190,17 +190,17 @@ class BatchSim:
         return self._obs.copy()
 
     def step(self, angular_velocity_rad_s, linear_speed_units_s=None):
-        """Advance every robot one control step (1 / CONTROL_RATE_HZ s) at angular velocity w (N,) rad/s
-        and forward speed v (N,) units/s (None: the constant LINEAR_SPEED_UNITS_S); under conditions
-        with acceleration limits both go through the limiter.
-
-        Returns (obs (N, 12) float32, reward (N,), terminated (N,), truncated (N,), info); info's
-        lap_time_s (N,) s (NaN before the finish line is crossed) and distance_units (N,) the path
-        driven this episode (up to the line), so the average speed is their ratio.
+        """Advance every robot one control step (1 / CONTROL_RATE_HZ s) at angular velocity w (N,) rad/s and
+        forward speed v (N,) units/s (None: the constant LINEAR_SPEED_UNITS_S; both through the limiter
+        under conditions with acceleration limits). Returns (obs (N, 12) float32, reward (N,), terminated
+        (N,), truncated (N,), info); info's lap_time_s (N,) s (NaN before the finish line is crossed),
+        distance_units (N,) the path driven this episode (up to the line; average speed = their ratio)
+        and progress_units (N,) the centre-line arc length gained in the step (privileged).
         """
-        crossed = self._drive(angular_velocity_rad_s, linear_speed_units_s)
+        crossed, gained_s = self._drive(angular_velocity_rad_s, linear_speed_units_s)
+        line = self.finish == "line"
         ids, x, z, valid, distance2 = self._detect(slice(None))
-        obstacle_ids = ids.T if self.finish == "line" else None  # this step's, before any latency
+        obstacle_ids = ids.T if line else None  # this step's, before any latency
         # (N, K) views of the camera's (K, N) arrays, no copies: the state functions reduce along rows.
         if self._latency is not None:
             ids, x, z, valid = self._latency.delay((ids, x, z, valid))
@@ -208,10 +208,10 @@ class BatchSim:
         has_pair, _, _, theta, _, _ = find_pair(ids, x, z, valid)
         r = reward(theta, has_pair)
         in_view = finish_seen(ids, valid)
-        self._no_pair = np.where(has_pair | (in_view & (self.finish == "line")), 0, self._no_pair + 1)
+        self._no_pair = np.where(has_pair | (in_view & line), 0, self._no_pair + 1)
         _, _, touching = crash_rule(distance2, obstacle_ids)
-        ends = episode_ends(crossed if self.finish == "line" else in_view, touching, self._no_pair)
-        finished, crashed, lost, terminated = ends
+        finished, crashed, lost, terminated = episode_ends(crossed if line else in_view, touching,
+                                                           self._no_pair)
         truncated = (self._steps >= self.max_steps) & ~terminated
         progress = np.where(finished, 1.0, self._progress())
         ends = [obs, r, terminated, truncated, finished, crashed, lost, progress]
@@ -231,6 +231,7 @@ class BatchSim:
             "episode_reward": self._episode_reward.copy(),
             "final_obs": obs.copy(),
             "lap_time_s": self._laps.lap_time_s.copy(), "distance_units": self._laps.distance_units.copy(),
+            "progress_units": gained_s,
         }
         # This step's obs becomes the simulator's own before any reset writes first observations into
         # it: the array returned by the previous step belongs to the caller and must not change.
@@ -321,10 +322,11 @@ class BatchSim:
 
     # --- motion and the centre line -------------------------------------------------------------
     def _drive(self, angular_velocity_rad_s, linear_speed_units_s) -> np.ndarray:
-        """Move the robots that are not standing still one step; returns who crossed the finish line."""
+        """Move the robots that are not standing still one step: (who crossed the finish line, arc gained)."""
         w, v = (None if a is None else np.broadcast_to(np.asarray(a, dtype=np.float64), (self.num_envs,))
                 for a in (angular_velocity_rad_s, linear_speed_units_s))  # a scalar or (1,): everyone
-        v_step, before_xy = STEP_UNITS if v is None else v * STEP_S, self._pose[:, :2].copy()
+        v_step = STEP_UNITS if v is None else v * STEP_S
+        before_xy, before_s = self._pose[:, :2].copy(), self._s.copy()
         if self._final is None:  # nobody stands still
             self._move(w, v_step, v)
             self._steps += 1
@@ -333,7 +335,7 @@ class BatchSim:
             self._move(np.where(moving, w, 0.0), np.where(moving, v_step, 0.0), v, moving)
             self._steps += moving
         fraction = self._bank.finish_crossing(self._track, before_xy, self._pose[:, :2], self._s)
-        return self._laps.advance(before_xy, self._pose[:, :2], self._steps, fraction)
+        return self._laps.advance(before_xy, self._pose[:, :2], self._steps, fraction), self._s - before_s
 
     def _move(self, w: np.ndarray, v_step, v_units_s: np.ndarray | None, moving=None) -> None:
         """Unicycle over one step at the mid-step heading (exact enough at 0.08 rad/step), or dynamics'

@@ -37,6 +37,8 @@ def test_a_straight_lap_takes_its_length_over_the_speed_and_finishes_once(v_unit
     assert (step - 1) * v_units_s * STEP_S <= length + 1e-9 <= step * v_units_s * STEP_S + 2e-9
     assert infos[step - 1]["lap_time_s"][0] == pytest.approx(length / v_units_s, rel=1e-9)
     assert infos[step - 1]["distance_units"][0] == pytest.approx(length, rel=1e-9)
+    gained = np.array([i["progress_units"][0] for i in infos[:step]])  # along the centre line, to its end
+    assert gained[:-1] == pytest.approx(v_units_s * STEP_S) and gained.sum() == pytest.approx(length, abs=1e-9)
     assert np.isnan(infos[step - 2]["lap_time_s"][0])
     assert not any(i["crashed"][0] or i["lost"][0] for i in infos)
 
@@ -115,7 +117,7 @@ def test_the_parallel_simulator_takes_the_speed_and_returns_the_lap_clock():
         two.reset(seed=1)
         for _ in range(60):
             a, b = one.step(np.zeros(6), v), two.step(np.zeros(6), v)
-            for key in ("lap_time_s", "distance_units", "finished"):
+            for key in ("lap_time_s", "distance_units", "progress_units", "finished"):
                 np.testing.assert_array_equal(a[4][key], b[4][key])
     going = ~(a[2] | a[3])  # robots whose run has not ended: each drove its own speed all along
     assert going.sum() >= 2
