@@ -1,6 +1,7 @@
 """Benchmark: the software in the loop in the MuJoCo world against the fast world, same lap.
 
     python benches/bench_sil_mujoco.py [--policy P] [--track SPEC] [--start L|C|R] [--worlds fast,mujoco]
+                                       [--conditions NAME]
 
 Runs one lap per world as `racer sil --world ...` does (daemon, detector on rendered frames, driver on
 a pty to the stepped emulator; in the MuJoCo world the physics moves the base and MuJoCo renders the
@@ -27,10 +28,11 @@ from onboard.daemon.fieldlog import read_log
 GOALS = {"fast": 20.0, "mujoco": 5.0}  # times faster than real time
 
 
-def race(policy: str, track: str, start: str, world: str) -> None:
+def race(policy: str, track: str, start: str, world: str, conditions: str = "ideal") -> None:
     with tempfile.TemporaryDirectory() as logs:
         build0 = time.perf_counter()
-        with sil.SilSession(policy, track, start, log_dir=logs, world_kind=world) as session:
+        with sil.SilSession(policy, track, start, log_dir=logs, world_kind=world,
+                            conditions=conditions) as session:
             build_s = time.perf_counter() - build0
             cpu0 = time.process_time()
             result = session.run()
@@ -51,13 +53,15 @@ def main() -> None:
     parser.add_argument("--track", default="oval-acw")
     parser.add_argument("--start", default="C")
     parser.add_argument("--worlds", default="fast,mujoco", help="comma-separated: fast, mujoco")
+    parser.add_argument("--conditions", default="ideal", help="world conditions (docs/conditions.md)")
     args = parser.parse_args()
     policy = args.policy or str(sil.shipped_policy() or "pursuit")
     load = ", ".join(f"{x:.1f}" for x in os.getloadavg())
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores, load average {load}, "
-          f"Python {platform.python_version()}; policy {policy} on {args.track} from {args.start}")
+          f"Python {platform.python_version()}; policy {policy} on {args.track} from {args.start}, "
+          f"conditions {args.conditions}")
     for world in args.worlds.split(","):
-        race(policy, args.track, args.start, world.strip())
+        race(policy, args.track, args.start, world.strip(), args.conditions)
 
 
 if __name__ == "__main__":

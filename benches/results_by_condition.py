@@ -79,8 +79,9 @@ def policies(logs: Path) -> dict[str, str]:
     return found
 
 
-def jobs(pols: dict[str, str], logs: Path) -> list[Job]:
-    """Every run, in priority order: the goals' policies first, the MuJoCo world after the fast one."""
+def jobs(pols: dict[str, str], logs: Path, sil_runs: int = 10, mujoco_runs: int = 10) -> list[Job]:
+    """Every run, in priority order: the goals' policies first, the MuJoCo world after the fast one;
+    sil_runs and mujoco_runs per track and start in the protocol (the paper's: 10)."""
     first = [p for p in ("td3", "pursuit") if p in pols]  # the goals' policies
     paper = [p for p in ("td3_paper",) if p in pols]  # the paper's preset: the one that turns sharply
     rest = [p for p in pols if p not in first + paper]
@@ -93,7 +94,7 @@ def jobs(pols: dict[str, str], logs: Path) -> list[Job]:
             argv += ["--speed-scale", f"{scale:g}"]
         out.append(Job(name, policy, argv, "sim", {"conditions": cond, "speed_scale": scale}))
 
-    def sil(policy, cond, world="fast", runs=10, scale=1.0, prefix="sil"):
+    def sil(policy, cond, world="fast", runs=sil_runs, scale=1.0, prefix="sil"):
         name = f"{prefix}-{policy}-{cond}" + (f"-x{scale:g}" if prefix == "scan-sil" else f"-{world}")
         argv = ["sil", pols[policy], *PROTOCOL, "--runs", str(runs), "--conditions", cond, "--world", world,
                 "--compare-sim", "--quiet", "--out", str(logs / name)]
@@ -116,7 +117,7 @@ def jobs(pols: dict[str, str], logs: Path) -> list[Job]:
             sil(p, "lab", runs=3, scale=s, prefix="scan-sil")
     for p in first:
         for c in NAMED:
-            sil(p, c, "mujoco")
+            sil(p, c, "mujoco", mujoco_runs)
     for p in rest:
         for c in NAMED:
             sim(p, c)
@@ -229,6 +230,10 @@ def main() -> int:
                         help="run only jobs whose name contains TEXT (repeatable: any of them)")
     parser.add_argument("--skip", action="append", default=[], metavar="TEXT",
                         help="leave out jobs whose name contains TEXT (repeatable)")
+    parser.add_argument("--sil-runs", type=int, default=10, metavar="N",
+                        help="runs per track and start of the protocol in the fast world (default 10)")
+    parser.add_argument("--mujoco-runs", type=int, default=10, metavar="N",
+                        help="the same in the MuJoCo world (default 10)")
     parser.add_argument("--force", action="store_true", help="redo files that are up to date")
     parser.add_argument("--list", action="store_true", help="print the jobs and whether each is up to date")
     parser.add_argument("--summary-only", action="store_true", help="only rebuild summary.md")
@@ -236,7 +241,8 @@ def main() -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     args.logs.mkdir(parents=True, exist_ok=True)
     pols = policies(args.logs)
-    todo = [j for j in jobs(pols, args.logs) if (not args.only or any(t in j.name for t in args.only))
+    todo = [j for j in jobs(pols, args.logs, args.sil_runs, args.mujoco_runs)
+            if (not args.only or any(t in j.name for t in args.only))
             and not any(t in j.name for t in args.skip)]
     digests = {p: sha256(source_of(p, pols)) for p in pols}
     pending = [j for j in todo if args.force or not up_to_date(args.out, j, digests[j.policy])]
