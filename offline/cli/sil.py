@@ -6,8 +6,10 @@
 POLICY is an ONNX policy file or ``pursuit``. ``--track`` and ``--start`` may be repeated (``--start
 LCR`` for all three), and every combination runs ``--runs`` times. Field logs land in DIR (default
 runs/sil/), with ``sil-summary.json`` (the world's view of each run) and a path plot per track; the
-end prints the paper's real-world table for the runs, as ``racer report DIR`` would. ``--world mujoco``
-races in the MuJoCo world (offline/mujoco/, the ``mujoco`` extra) instead of the fast one.
+end prints the paper's real-world table for the runs, as ``racer report DIR`` would, and each run's lap
+time and average speed: the true ones (the world's finish-line crossing) beside the field log's
+estimate. ``--finish line`` (the default for a racing policy) drives on to the finish line. ``--world
+mujoco`` races in the MuJoCo world (offline/mujoco/, the ``mujoco`` extra) instead of the fast one.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ import json
 import re
 from pathlib import Path
 
+from offline.sil.laps import finish_rule_for, lap_rows
 from offline.tools.arguments import accept_track_specs, check_track_specs
 from offline.world.conditions import conditions
 from onboard.errors import ConfigError
@@ -44,6 +47,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "physics and offscreen camera (needs the mujoco extra)")
     parser.add_argument("--speed-scale", type=float, default=1.0, metavar="S",
                         help="deployment / training speed, as the daemon's drive.speed_scale (default 1)")
+    parser.add_argument("--finish", choices=("seen", "line"), default=None,
+                        help="seen: the run ends at the finish marker's sight (the paper); line: at the "
+                             "finish line, lap timed (default: line for a racing policy, else seen)")
     parser.add_argument("--max-cycles", type=int, default=None, metavar="N",
                         help="end a run after N control cycles (default 2000 / speed scale, the simulator's "
                              "truncation)")
@@ -78,7 +84,7 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(f"--speed-scale must lie in (0, 2], as drive.speed_scale, got {args.speed_scale}")
     starts = _parse_starts(args.start)
     # Every mistake fails before anything runs: the policy file, each track spec.
-    load_policy(args.policy)
+    args.finish = finish_rule_for(load_policy(args.policy), args.finish)
     check_track_specs(args.track)
     conditions(args.conditions)
     if args.world == "mujoco":
@@ -97,6 +103,8 @@ def run(args: argparse.Namespace) -> int:
         print(report.text_table(*report.table_rows(groups)))
         print()
         print(report.text_table(*report.detail_rows(groups)))
+    print()
+    print(report.text_table(*lap_rows(results)))
     if args.compare_sim:
         from offline.sil.compare import compare_with_simulator, comparison_table
 
@@ -122,7 +130,7 @@ def _race_track(args: argparse.Namespace, spec: str, starts: list[str], out: Pat
                 seed=args.seed + index if args.noise else None, realtime=args.realtime,
                 camera=args.camera, max_cycles=args.max_cycles, speed_scale=args.speed_scale,
                 world_kind=args.world, progress=not args.quiet, conditions=args.conditions,
-                conditions_seed=args.seed + index,
+                conditions_seed=args.seed + index, finish=args.finish,
             )
             results.append(result)
             print(describe(result), flush=True)

@@ -58,16 +58,17 @@ from onboard.errors import ConfigError
 OPEN_PUMP_STEP_S = 0.02  # virtual seconds per emulator step while the driver opens the port
 OPEN_PUMP_WAIT_S = 0.001  # wall seconds between those steps
 SHIPPED_POLICY = Path("models") / "td3.onnx"  # the policy `racer demo` drives by default
+SHIPPED_RACE_POLICY = Path("models") / "td3_race.onnx"  # and `racer demo --race`
 # The worlds a run can race in: the fast renderer and the emulator's exact arcs, or MuJoCo's physics
 # and offscreen camera (offline/mujoco/).
 WORLDS = ("fast", "mujoco")
 
 
-def shipped_policy() -> Path | None:
-    """models/td3.onnx of the checkout this package runs from, or of the working directory."""
+def shipped_policy(name: Path = SHIPPED_POLICY) -> Path | None:
+    """models/td3.onnx (or ``name``) of the checkout this package runs from, or of the working directory."""
     for root in (Path(__file__).resolve().parents[2], Path.cwd()):
-        if (root / SHIPPED_POLICY).is_file():
-            return root / SHIPPED_POLICY
+        if (root / name).is_file():
+            return root / name
     return None
 
 
@@ -88,6 +89,24 @@ class SilResult:
     path: np.ndarray  # (T, 4) t, x, y, yaw at every control cycle from the first, track units
     track: object = None  # the offline.world.track.Track raced (with its noise)
     handover_timeouts: int = 0
+    lap_time_s: float | None = None  # true: first cycle to the true pose crossing the finish line
+    lap_distance_m: float | None = None  # true path length to that crossing
+    lap_time_estimate_s: float | None = None  # the field log's (onboard/daemon/laps.py, racer report)
+    avg_speed_estimate_m_s: float | None = None  # the field log's: odometry to the crossing / its time
+
+    @property
+    def avg_speed_m_s(self) -> float | None:
+        """True average speed over the lap: true path length / true lap time."""
+        if self.lap_time_s is None or self.lap_distance_m is None or self.lap_time_s <= 0:
+            return None
+        return self.lap_distance_m / self.lap_time_s
+
+    @property
+    def lap_time_error_s(self) -> float | None:
+        """The field log's lap time minus the true one."""
+        if self.lap_time_s is None or self.lap_time_estimate_s is None:
+            return None
+        return self.lap_time_estimate_s - self.lap_time_s
 
     @property
     def finished(self) -> bool:
@@ -106,7 +125,15 @@ class SilResult:
             "progress": round(self.progress, 4), "cycles": self.cycles,
             "virtual_s": round(self.virtual_s, 3), "wall_s": round(self.wall_s, 3),
             "speedup": round(self.speedup, 1), "handover_timeouts": self.handover_timeouts,
+            "lap_time_s": _rounded(self.lap_time_s, 3), "avg_speed_m_s": _rounded(self.avg_speed_m_s, 4),
+            "lap_time_estimate_s": _rounded(self.lap_time_estimate_s, 3),
+            "avg_speed_estimate_m_s": _rounded(self.avg_speed_estimate_m_s, 4),
+            "lap_time_error_s": _rounded(self.lap_time_error_s, 3),
         }
+
+
+def _rounded(value: float | None, digits: int) -> float | None:
+    return None if value is None else round(value, digits)
 
 
 class SilSession:
@@ -136,6 +163,7 @@ class SilSession:
         world_kind: str = "fast",
         conditions: str = "ideal",
         conditions_seed: int = 0,
+        finish: str = "seen",
     ):
         from offline.world.track import build_track
 
@@ -144,6 +172,7 @@ class SilSession:
         if world_kind not in WORLDS:
             raise ConfigError(f"unknown world {world_kind!r}: use one of {', '.join(WORLDS)}")
         self.world_kind = world_kind
+        self.finish = finish  # the daemon's run.finish and the world's crash rule: "seen" or "line"
         self.policy_source = str(policy)
         self.spec, self.start = spec, start.upper()
         self.label = label or spec
@@ -162,7 +191,7 @@ class SilSession:
             "camera": {"uri": "sim"},
             "drive": {"speed_scale": speed_scale},
             "run": {"track": self.label, "start": self.start, "track_spec": spec,
-                    "pairs": self.track.num_pairs, "autostart": True, "once": True,
+                    "pairs": self.track.num_pairs, "finish": finish, "autostart": True, "once": True,
                     "max_cycles": self.max_cycles},
             "log": {"dir": str(self.log_dir)},
         }, source="sil")
@@ -190,7 +219,7 @@ class SilSession:
         self.emulator = KobukiEmulator(stepped=True, link=link, motion=motion).start()
         try:
             self.world = World(self.track, self.emulator, self.clock, start=self.start, unit_length_m=unit,
-                               latency_s=self.conditions.latency_s)
+                               latency_s=self.conditions.latency_s, finish=self.finish)
             self.camera = SimCamera(self.world, self.intrinsics, renderer=self.renderer,
                                     conditions=self.conditions, seed=self.conditions_seed, **self.effects)
             self.driver = KobukiDriver(self.emulator.path, clock=self.clock.now)
@@ -253,13 +282,30 @@ class SilSession:
         reason = result.stop_reasons[-1] if result.stop_reasons else None
         finished = reason == "finish"
         path = np.array([p for p in self.world.path if p[0] >= self.t_start - SAME_INSTANT_S])
+        log_path = result.log_paths[-1] if result.log_paths else None
         return SilResult(
-            label=self.label, spec=self.spec, start=self.start,
-            log_path=result.log_paths[-1] if result.log_paths else None, stop_reason=reason,
+            label=self.label, spec=self.spec, start=self.start, log_path=log_path, stop_reason=reason,
             crash=self.world.crash, progress=1.0 if finished else self.world.progress(),
             cycles=result.cycles, virtual_s=self.clock.now() - self.t_start, wall_s=wall_s,
             path=path, track=self.track, handover_timeouts=self.world.handover_timeouts,
+            **self._lap(log_path),
         )
+
+    def _lap(self, log_path: Path | None) -> dict:
+        """The true lap (the world's finish-line crossing) and the field log's estimate of it."""
+        from offline.tools.report import summarise
+        from onboard.daemon.fieldlog import read_log
+
+        world = self.world
+        lap: dict = {}
+        if world.finish_t is not None:
+            lap["lap_time_s"] = float(world.finish_t - self.t_start)
+            lap["lap_distance_m"] = float(world.distance_units * world.unit_length_m)
+        if log_path is not None:
+            estimate = summarise(read_log(log_path))
+            lap["lap_time_estimate_s"] = estimate.lap_time_s
+            lap["avg_speed_estimate_m_s"] = estimate.avg_speed_m_s
+        return lap
 
     def close(self) -> None:
         if self.driver is not None:
@@ -300,6 +346,11 @@ def describe(result: SilResult) -> str:
     outcome = "finished" if result.finished else f"stopped: {result.stop_reason}"
     if result.crash is not None:
         outcome += f" (crashed into marker {result.crash.marker_id})"
-    return (f"{result.label} from {result.start}: {outcome}, {100 * result.progress:.0f} % of the pairs, "
+    line = (f"{result.label} from {result.start}: {outcome}, {100 * result.progress:.0f} % of the pairs, "
             f"{result.cycles} cycles, {result.virtual_s:.1f} s in {result.wall_s:.1f} s wall "
             f"({result.speedup:.0f}x)")
+    if result.lap_time_s is not None:
+        line += f"; lap {result.lap_time_s:.2f} s at {result.avg_speed_m_s:.3f} m/s"
+    if result.lap_time_estimate_s is not None:
+        line += f" (field log: {result.lap_time_estimate_s:.2f} s at {result.avg_speed_estimate_m_s:.3f} m/s)"
+    return line

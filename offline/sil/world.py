@@ -17,7 +17,7 @@ import numpy as np
 from kobuki.emulator import FEEDBACK_PERIOD_S as EMULATOR_FEEDBACK_PERIOD_S
 from offline.world.camera import CameraModel
 from offline.world.centerline import near_pieces, pairs_passed, project
-from offline.world.rules import crash_rule, world_window
+from offline.world.rules import check_finish_rule, crash_rule, finish_crossing, finish_line, world_window
 from onboard import contract as C
 from onboard.clocks import VirtualClock
 
@@ -67,7 +67,7 @@ class World:
 
     def __init__(self, track, emulator, clock: VirtualClock, *, start: str = "C",
                  unit_length_m: float = C.UNIT_LENGTH_M, camera_range_units: float | None = None,
-                 latency_s: float = 0.0):
+                 latency_s: float = 0.0, finish: str = "seen"):
         if camera_range_units is None:  # the simulated camera's depth range (the paper's Gazebo clip)
             camera_range_units = CameraModel().max_range
 
@@ -92,6 +92,12 @@ class World:
         self.tick_pose = self.pose_units()  # the true pose at that tick's capture (latency_s before it)
         self.tick_velocity = emulator.velocity  # the base's (v m/s, w rad/s) then
         self.path: list[tuple[float, float, float, float]] = []  # (t, x, y, yaw) per advance, units
+        # The finish line (offline/world/rules.py, the simulator's): under "line" the finish marker is no
+        # obstacle. Its true crossing is timed under either rule (none when the run stops before it).
+        self.finish = check_finish_rule(finish)
+        self._line = finish_line(track)
+        self.finish_t: float | None = None  # virtual time the true pose crossed the finish line
+        self.distance_units = 0.0  # true path length driven, up to the crossing once crossed
         self._observe()
 
     # ground truth
@@ -162,8 +168,11 @@ class World:
     def _observe(self) -> None:
         """At the end of an advance: the path, the arc length, the crash rule, the progress callback."""
         pose = self.pose_units()
+        previous = self.path[-1] if self.path else None
         self.path.append((self.clock.now(), *pose))
         self._follow_centerline(pose)
+        if previous is not None and self.finish_t is None:
+            self._time_the_line(previous, self.path[-1])
         if self.crash is None:
             self._check_crash(pose)
         if self.on_advance is not None:
@@ -176,6 +185,20 @@ class World:
         piece, s, _ = project(self.track.pieces, candidates, np.array([pose[0]]), np.array([pose[1]]))
         self._vertex, self.s = int(piece[0]), float(s[0])
 
+    def _time_the_line(self, previous, now) -> None:
+        """The path length of the step from ``previous`` to ``now`` ((t, x, y, yaw)), and the finish
+        line's crossing within it (rules.finish_crossing on the straight between the two poses)."""
+        before, after = np.array([previous[1:3]]), np.array([now[1:3]])
+        line = self._line
+        fraction = finish_crossing(before, after, np.array([self.s]), line.point[None], line.forward[None],
+                                   np.array([line.half_length]), np.array([line.armed_s]))[0]
+        step = math.hypot(now[1] - previous[1], now[2] - previous[2])
+        if math.isnan(fraction):
+            self.distance_units += step
+            return
+        self.distance_units += fraction * step
+        self.finish_t = previous[0] + fraction * (now[0] - previous[0])
+
     def _check_crash(self, pose) -> None:
         """The simulator's crash rule over the markers that exist for the robot."""
         window = self.window()
@@ -183,7 +206,8 @@ class World:
         if len(offset) == 0:
             return
         distance2 = offset[:, 0] * offset[:, 0] + offset[:, 1] * offset[:, 1]
-        nearest, nearest2, crashed = crash_rule(distance2[:, None])
+        ids = self.track.marker_ids[window][:, None] if self.finish == "line" else None
+        nearest, nearest2, crashed = crash_rule(distance2[:, None], ids)
         if crashed[0]:
             marker = int(self.track.marker_ids[window][nearest[0]])
             self.crash = Crash(self.clock.now(), marker, math.sqrt(nearest2[0]))

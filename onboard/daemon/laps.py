@@ -113,6 +113,11 @@ class LapTracker:
     def line_crossed(self) -> bool:
         return self.crossed_t is not None
 
+    @property
+    def line_ahead(self) -> bool:
+        """The finish marker counted and the odometry has not yet reached its line."""
+        return self._finish_target_m is not None and self.crossed_t is None
+
     def lap(self) -> Lap | None:
         """The lap's estimate: crossed by the odometry, or extrapolated from the last cycle at its
         odometry speed; None when the finish marker never counted or the robot stood still short of it."""

@@ -262,6 +262,7 @@ class Daemon:
             pressed=pressed,
             policy_error=policy_error,
             line_crossed=self._run is not None and self._run.laps.line_crossed,
+            line_ahead=self._run is not None and self._run.laps.line_ahead,
         )
         verdict = safety.evaluate(self.safety, inputs, self.limits)
         self.safety = verdict.state

@@ -39,7 +39,11 @@ sight, the run finishes on the cycle after the finish line (through the finish m
 track) is crossed, as the lap estimate (onboard/daemon/laps.py, the finish rule above included) has
 it: ``SafetyInputs.line_crossed``. The finish marker then marks the line and is no obstacle: the daemon
 leaves it out of the proximity distance, and a cycle with it in view is a sight for the pair watchdog
-(the home stretch has no pairs), as in the simulator's "line" rule (offline/world/rules.py).
+(the home stretch has no pairs), as in the simulator's "line" rule (offline/world/rules.py). So is a
+cycle after its last sight while the line is estimated ahead (``line_ahead``): the marker leaves the
+camera's view about 1.2 units before the line, 12 cycles at the paper's 0.1 units per cycle, and the
+watchdog would stop the robot short of it. That blind stretch is bounded by the marker's distance at
+its last sight.
 
 Besides those, ``disarmed`` (B1) and any reason the daemon itself requests with :func:`request_stop`
 (``shutdown`` on SIGTERM/SIGINT, ``max_cycles``).
@@ -103,6 +107,7 @@ class SafetyInputs:
     highest_pair_in_view: int = 0  # highest pair k with both markers (ids 2k-1, 2k) detected; 0: none
     frame_error: str | None = None  # the frame could not be used (its size differs from the calibration's)
     line_crossed: bool = False  # the finish line is behind the robot (onboard/daemon/laps.py estimate)
+    line_ahead: bool = False  # the finish marker counted and its line is estimated still ahead
 
 
 @dataclass(frozen=True)
@@ -182,7 +187,7 @@ def evaluate(state: SafetyState, inputs: SafetyInputs, limits: SafetyLimits = Sa
     if state.mode != ARMED:
         return Verdict(state, move=False)
 
-    sight = inputs.has_pair or (limits.finish_rule == "line" and inputs.finish_seen)
+    sight = inputs.has_pair or (limits.finish_rule == "line" and (inputs.finish_seen or inputs.line_ahead))
     state = replace(
         state,
         cycles_without_pair=0 if sight else state.cycles_without_pair + 1,

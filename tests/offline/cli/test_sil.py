@@ -42,3 +42,13 @@ def test_racer_sil_refuses_mistakes_before_anything_runs(tmp_path, capsys):
     assert main(["sil", str(tmp_path / "none.onnx"), "--track", "0x8", "--start", "C", "--out", out]) == 2
     assert "does not exist" in capsys.readouterr().err
     assert not (tmp_path / "x").exists()
+
+
+def test_racer_sil_laps_a_racing_policy_to_the_line_and_prints_true_and_logged_lap_times(tmp_path, capsys):
+    out = tmp_path / "sil"
+    assert main(["sil", "pursuit-race", "--track", "0x8", "--start", "C", "--quiet", "--out", str(out)]) == 0
+    (run,) = json.loads((out / "sil-summary.json").read_text())
+    assert run["finished"] and run["lap_time_s"] > 0 and abs(run["lap_time_error_s"]) <= 0.1
+    assert read_log(run["log"]).header["config"]["run"]["finish"] == "line"  # a racing policy's default
+    text = capsys.readouterr().out
+    assert "Log lap time s" in text and f"{run['lap_time_s']:.2f}" in text and "Avg speed m/s" in text

@@ -219,3 +219,14 @@ def test_under_the_line_rule_the_finish_marker_in_view_is_a_sight_for_the_pair_w
     for _ in range(C.PAIR_WATCHDOG_STEPS - 1):
         state = S.evaluate(state, replace(home_stretch, finish_seen=False), LINE).state
     assert S.evaluate(state, replace(home_stretch, finish_seen=False), LINE).stopped_now == "no_pair"
+
+
+def test_under_the_line_rule_the_line_estimated_ahead_keeps_the_watchdog_off_until_it_is_crossed():
+    blind = replace(CLEAR, has_pair=False, line_ahead=True)
+    state = armed()
+    for _ in range(2 * C.PAIR_WATCHDOG_STEPS):
+        verdict = S.evaluate(state, blind, LINE)
+        assert verdict.move
+        state = verdict.state
+    assert S.evaluate(state, replace(blind, line_crossed=True), LINE).stopped_now == "finish"
+    assert S.evaluate(armed(), blind).move  # the paper's rule: no such input
