@@ -179,11 +179,12 @@ def next_multiple(done: int, every: int) -> int:
 def train(algo: str, *, preset: str = "fast", noise: bool = False, episodes: int | None = None,
           seed: int = 0, out: str | Path, resume: bool = False, progress: bool = True,
           overrides: dict | None = None, conditions: str = "ideal") -> dict:
-    """Train until `episodes` episodes have finished; returns the last checkpoint dict.
+    """Train until `episodes` episodes have finished or the validation has gone stale (early stopping,
+    `validation_patience`); returns the last checkpoint dict.
 
     `overrides` changes hyperparameters of the preset (for ablations; the checkpoint records them).
     `conditions` names the world conditions of the training simulators (offline/world/conditions.py;
-    `random` draws them per episode); validation stays in the ideal world.
+    `random` draws them per episode); validation has its own worlds (validation.py VALIDATION_GROUPS).
     """
     run = start_run(algo, preset=preset, noise=noise, episodes=episodes, seed=seed, out=Path(out),
                     resume=resume, overrides=overrides or {}, conditions=conditions)
@@ -208,11 +209,14 @@ def train(algo: str, *, preset: str = "fast", noise: bool = False, episodes: int
         if validation_sims and len(log) >= next_validation and agent.learning(len(log)):
             run.selection.consider(agent.policy, len(log), validate(agent, angular_velocity, validation_sims))
             next_validation += config.validate_every
+            if run.selection.stale(config.validation_patience):
+                break
         if len(log) >= next_checkpoint:
             save_run(run)
             next_checkpoint += CHECKPOINT_EVERY_EPISODES
     bar.close()
-    if validation_sims:
+    history = (run.selection.record or {}).get("history", [])
+    if validation_sims and not (history and history[-1][0] == len(log)):
         run.selection.consider(agent.policy, len(log), validate(agent, angular_velocity, validation_sims))
     save_run(run)
     return read_checkpoint(run.out / "checkpoint.pt")

@@ -32,6 +32,20 @@ def random_track_specs(rng: np.random.Generator, count: int) -> list[str]:
     return specs
 
 
+def random_tight_specs(rng: np.random.Generator, count: int) -> list[str]:
+    """Two-segment tracks of tight bends: inner radii 4..6, turns of 90..180 degrees either way, 6..12
+    pairs."""
+    specs = []
+    for _ in range(count):
+        parts = []
+        for _ in range(2):
+            angle = int(rng.choice([-1, 1]) * rng.integers(6, 13) * 15)
+            radius = float(np.round(rng.uniform(4.0, 6.0), 1))
+            parts.append(f"{angle}@{radius:g}x{int(rng.integers(6, 13))}")
+        specs.append(",".join(parts))
+    return specs
+
+
 def random_chain_specs(rng: np.random.Generator, count: int, segments: int = 6) -> list[str]:
     """Long tracks of the paper's segments (turns of 0..90 degrees either way, radius 10), like the oval."""
     return [",".join(str(int(a)) for a in rng.choice(np.arange(-90, 91, 15), size=segments))

@@ -3,7 +3,9 @@
 Every `validate_every` episodes (and at the end) the greedy policy drives VALIDATION_GROUPS; the
 exported policy is the one with the best mean finish rate so far, a later one winning a tie
 (PolicySelection). The groups' tracks are unlike the evaluation's tables: their own seed, long chains
-of paper segments instead of the oval.
+of paper segments instead of the oval, random tight bends instead of the named S-bends and hairpins.
+With `validation_patience` K > 0 a run stops once K validations in a row have not beaten the best
+(PolicySelection.stale).
 """
 
 from __future__ import annotations
@@ -15,19 +17,22 @@ import numpy as np
 from torch import nn
 
 from offline.learning.agents import Agent
-from offline.learning.training_tracks import random_chain_specs, random_track_specs
+from offline.learning.training_tracks import random_chain_specs, random_tight_specs, random_track_specs
 from offline.world.camera import camera_model
 from offline.world.sim import BatchSim
 from offline.world.track import TWO_SEGMENT_SPECS
 
-# (name, tracks, camera, detection noise per unit, dropout, width); VALIDATION_ROBOTS robots each,
-# starts L / C / R in turn.
+# (name, tracks, camera, detection noise per unit, dropout, width, track noise, world conditions);
+# VALIDATION_ROBOTS robots each, starts L / C / R in turn. Track noise None: the run's own (--noise).
 VALIDATION_GROUPS = (
-    ("long chains", "chains", "paper", 0.0, 0.0, 2.0),
-    ("other geometry", "other", "paper", 0.0, 0.0, 2.0),
-    ("dropout 0.3", "paper", "paper", 0.0, 0.3, 2.0),
-    ("width 1.5", "other", "paper", 0.0, 0.0, 1.5),
-    ("d435, noise 0.05, dropout 0.2", "paper", "d435", 0.05, 0.2, 2.0),
+    ("long chains", "chains", "paper", 0.0, 0.0, 2.0, None, "ideal"),
+    ("other geometry", "other", "paper", 0.0, 0.0, 2.0, None, "ideal"),
+    ("dropout 0.3", "paper", "paper", 0.0, 0.3, 2.0, None, "ideal"),
+    ("width 1.5", "other", "paper", 0.0, 0.0, 1.5, None, "ideal"),
+    ("d435, noise 0.05, dropout 0.2", "paper", "d435", 0.05, 0.2, 2.0, None, "ideal"),
+    ("tight bends", "tight", "paper", 0.0, 0.0, 2.0, None, "ideal"),
+    ("width 1.5, track noise", "paper", "paper", 0.0, 0.0, 1.5, True, "ideal"),
+    ("random conditions", "paper", "paper", 0.0, 0.0, 2.0, None, "random"),
 )
 VALIDATION_ROBOTS = 48
 VALIDATION_SEED = 20_260_000
@@ -35,17 +40,19 @@ VALIDATION_MAX_STEPS = 1500
 
 
 def make_validation_sims(noise: bool) -> list[BatchSim]:
-    """One BatchSim (auto-reset off) per validation group; `noise` turns on track noise."""
+    """One BatchSim (auto-reset off) per validation group; `noise` is the run's track noise."""
     rng = np.random.default_rng(VALIDATION_SEED)
     sims = []
-    for _, tracks, camera, noise_per_unit, dropout, width in VALIDATION_GROUPS:
-        # Every group draws all three track lists, whichever it uses: the groups' tracks depend on it.
+    for _, tracks, camera, noise_per_unit, dropout, width, track_noise, world in VALIDATION_GROUPS:
+        # Every group draws all four track lists, whichever it uses: the groups' tracks depend on it.
         specs = {"chains": random_chain_specs(rng, VALIDATION_ROBOTS),
                  "other": random_track_specs(rng, VALIDATION_ROBOTS),
-                 "paper": list(rng.choice(TWO_SEGMENT_SPECS, VALIDATION_ROBOTS))}[tracks]
+                 "paper": list(rng.choice(TWO_SEGMENT_SPECS, VALIDATION_ROBOTS)),
+                 "tight": random_tight_specs(rng, VALIDATION_ROBOTS)}[tracks]
         model = replace(camera_model(camera), noise_per_unit=noise_per_unit, dropout=dropout)
-        sims.append(BatchSim(VALIDATION_ROBOTS, tracks=specs, starts=["L", "C", "R"], track_noise=noise,
-                             camera=model, width=width, max_steps=VALIDATION_MAX_STEPS, autoreset=False))
+        sims.append(BatchSim(VALIDATION_ROBOTS, tracks=specs, starts=["L", "C", "R"],
+                             track_noise=noise if track_noise is None else track_noise, camera=model,
+                             width=width, max_steps=VALIDATION_MAX_STEPS, autoreset=False, conditions=world))
     return sims
 
 
@@ -91,3 +98,10 @@ class PolicySelection:
             self.policy_state = {k: v.clone() for k, v in policy.state_dict().items()}
             self.record = {"rule": "best validation", "episode": episode, "validation": result}
         self.record["history"] = history
+
+    def stale(self, patience: int) -> bool:
+        """The last `patience` validations all scored below the best before them (never, for patience 0)."""
+        scores = [score for _, score in (self.record or {}).get("history", [])]
+        if patience <= 0 or len(scores) <= patience:
+            return False
+        return max(scores[-patience:]) <= max(scores[:-patience])

@@ -99,7 +99,8 @@ def _train_export_evaluate(spec: dict, tmp: Path) -> tuple[dict, dict]:
     if t["select"] is not None:
         overrides.setdefault("validate_every", VALIDATE_EVERY_EPISODES if t["select"] == "validation" else 0)
     checkpoint = train(t["algo"], preset=t["preset"], noise=t["noise"], episodes=t["episodes"],
-                       seed=t["seed"], out=tmp / "train", progress=False, overrides=overrides)
+                       seed=t["seed"], out=tmp / "train", progress=False, overrides=overrides,
+                       conditions=t.get("conditions", "ideal"))
     policy = export_checkpoint(tmp / "train" / "checkpoint.pt", tmp / "policy.onnx")
     evaluation = evaluate(str(policy), suites=ev["suites"], tracks=ev["tracks"], noise=ev["noise"],
                           condition=condition_of(ev), runs=ev["runs"], seed=ev["seed"],
@@ -107,7 +108,8 @@ def _train_export_evaluate(spec: dict, tmp: Path) -> tuple[dict, dict]:
     evaluation["policy"] = "policy.onnx"
     training = {k: checkpoint[k] for k in ("algo", "preset", "noise", "seed", "episodes", "total_env_steps",
                                           "wall_time_s", "cpu_time_s", "software_version")}
-    training["selection"] = {k: v for k, v in checkpoint["selection"].items() if k != "history"}
+    training["conditions"] = checkpoint.get("conditions", "ideal")
+    training["selection"] = checkpoint["selection"]  # the chosen episode, its scores, every validation
     files = {"policy.onnx": policy.read_bytes(), "policy.pt": (tmp / "train" / "policy.pt").read_bytes(),
              "rewards.csv": (tmp / "train" / "rewards.csv").read_bytes(),
              "evaluation.md": (markdown(evaluation) + "\n").encode()}

@@ -10,7 +10,8 @@
     suites = ["segments"]
 
 Training options: algo, preset, noise, episodes, seed, select ("validation" or "last", as `racer train
---select`); any other key is a field of the preset's hyperparameter dataclass (offline/learning/agents/),
+--select`), conditions (the world conditions trained under, as `racer train --conditions`); any other
+key is a field of the preset's hyperparameter dataclass (offline/learning/agents/),
 e.g. actor_lr or gradient_steps_per_transition, typed as the preset's value. A trial's id is its grid
 point in words plus a hash of everything it runs, so it names the same trial whatever the order of the
 axes, and another id when anything the trial does changes. Every mistake is a ConfigError (one line,
@@ -30,7 +31,7 @@ from pathlib import Path
 
 from onboard.errors import ConfigError, RacerError
 
-NAMED_TRAIN_OPTIONS = ("algo", "preset", "noise", "episodes", "seed", "select")
+NAMED_TRAIN_OPTIONS = ("algo", "preset", "noise", "episodes", "seed", "select", "conditions")
 SELECT_RULES = ("validation", "last")
 # [evaluate]: the options of `racer evaluate` and their defaults (None: the suite's or camera's own).
 EVALUATE_DEFAULTS = {"suites": ["all"], "tracks": [], "noise": "both", "camera": "paper",
@@ -72,8 +73,10 @@ class Trial:
         """The configuration in words: algo, preset, track noise, then the other non-seed axes."""
         t = self.train
         words = f"{t['algo']} {t['preset']}" + (" noise" if t["noise"] else "")
+        if t.get("conditions", "ideal") != "ideal":
+            words += f" under {t['conditions']}"
         extra = [f"{k}={json.dumps(v)}" for k, v in self.point.items() if k not in ("seed", "algo", "preset",
-                                                                                     "noise")]
+                                                                                     "noise", "conditions")]
         return ", ".join([words, *extra])
 
     def spec(self) -> dict:
@@ -162,6 +165,9 @@ def make_trial(base: dict, point: dict, evaluate: dict) -> Trial:
     if train["select"] is not None and train["select"] not in SELECT_RULES:
         raise ConfigError(f"{where['select']} select: expected one of {', '.join(SELECT_RULES)}, "
                           f"got {train['select']!r}")
+    conditions = options.get("conditions", "ideal")
+    if conditions != "ideal":  # only then part of the trial (and its id): ideal trials keep their ids
+        train["conditions"] = _conditions(where, conditions)
     fields = {f.name for f in dataclasses.fields(config)} - {"seed", "episodes"}
     overrides = {}
     for key in sorted(set(options) - set(NAMED_TRAIN_OPTIONS)):
@@ -173,6 +179,15 @@ def make_trial(base: dict, point: dict, evaluate: dict) -> Trial:
     digest = hashlib.sha256(canonical({"train": train, "evaluate": evaluate}).encode()).hexdigest()[:8]
     words = "_".join(f"{k}-{_slug(v)}" for k, v in sorted(point.items()))[:48]
     return Trial(f"{words}-{digest}" if words else digest, dict(point), train, evaluate)
+
+
+def _conditions(where: dict, name) -> str:
+    from offline.world.conditions import conditions
+
+    try:
+        return conditions(_typed(where, "conditions", name, str)).name
+    except ConfigError as exc:
+        raise ConfigError(f"{where['conditions']} conditions: {exc}") from None
 
 
 def _slug(value) -> str:

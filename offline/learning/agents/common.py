@@ -14,7 +14,7 @@ from torch import nn
 from offline.learning.agents.networks import mirror_obs
 from onboard import contract as C
 
-VALIDATE_EVERY_EPISODES = 250  # the fast presets' validation interval (and `racer train --select validation`)
+VALIDATE_EVERY_EPISODES = 125  # the fast presets' validation interval (and `racer train --select validation`)
 
 
 @dataclass
@@ -44,6 +44,9 @@ class TrainingSettings:
     # Every this many episodes the greedy policy drives the validation tracks (offline/learning/validation.py
     # VALIDATION_GROUPS); the exported policy is the one with the best finish rate so far. 0: the last.
     validate_every: int = 0
+    # Early stopping: the run ends once this many validations in a row have not beaten the best score
+    # (the drift after the peak, docs/training.md). 0: train all episodes.
+    validation_patience: int = 0
     batch_size: int = 64
     gamma: float = 0.99
     buffer_size: int = 50_000

@@ -65,3 +65,33 @@ def test_resume_refuses_other_settings_and_missing_checkpoints(tmp_path, capsys)
     assert err.startswith("racer train: error:") and "noise" in err and len(err.splitlines()) == 1
     assert main(["train", "--algo", "td3", "--out", str(tmp_path / "empty"), "--resume"]) == 2
     assert "no checkpoint" in capsys.readouterr().err
+
+
+def test_a_run_stops_once_its_validation_has_gone_stale(tmp_path, monkeypatch):
+    from offline.learning import validation
+    from offline.learning.train import train
+    from offline.learning.validation import PolicySelection
+
+    monkeypatch.setattr(validation, "VALIDATION_ROBOTS", 6)  # small and short validations: seconds
+    monkeypatch.setattr(validation, "VALIDATION_MAX_STEPS", 60)
+    cap = 400
+    checkpoint = train("td3", episodes=cap, out=tmp_path / "run", progress=False,
+                       overrides={"num_envs": 8, "max_steps": 40, "warmup_episodes": 0, "batch_size": 32,
+                                  "validate_every": 4, "validation_patience": 2})
+    history = checkpoint["selection"]["history"]
+    stale_at = [PolicySelection(record={"history": history[:i]}).stale(2) for i in range(1, len(history) + 1)]
+    # it stopped at the first validation that left the best two validations behind, long before the cap
+    assert stale_at[-1] and not any(stale_at[:-1])
+    assert checkpoint["episodes"] == history[-1][0] < cap
+    best = max(score for _, score in history)
+    assert checkpoint["selection"]["validation"]["score"] == best
+
+
+def test_the_fast_td3_stops_early_and_the_others_train_every_episode():
+    from offline.learning.agents import ALGORITHMS
+
+    fast = ALGORITHMS["td3"].presets["fast"]
+    assert (fast.validate_every, fast.validation_patience) == (125, 4)
+    assert fast.gradient_steps_per_transition == 0.125
+    assert ALGORITHMS["dqn"].presets["fast"].validation_patience == 0
+    assert all(ALGORITHMS[a].presets["paper"].validation_patience == 0 for a in ("td3", "dqn"))

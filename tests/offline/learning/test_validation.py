@@ -48,4 +48,33 @@ def test_validation_has_one_simulator_of_its_robots_per_group():
     sims = make_validation_sims(noise=False)
     assert len(sims) == len(VALIDATION_GROUPS)
     assert all(sim.num_envs == VALIDATION_ROBOTS for sim in sims)
-    assert [sim.width for sim in sims] == [width for *_, width in VALIDATION_GROUPS]
+    assert [sim.width for sim in sims] == [group[5] for group in VALIDATION_GROUPS]
+
+
+def test_the_selection_goes_stale_after_patience_validations_without_a_better_score():
+    selection = PolicySelection()
+    scores = [40.0, 70.0, 55.0, 70.0, 60.0]
+    stale = []
+    for episode, score in enumerate(scores, start=1):
+        selection.consider(_policy(score), 125 * episode, {"score": score})
+        stale.append(selection.stale(3))
+    # 70 at the second validation; a tie (the fourth) does not beat it, so the fifth is the third without
+    assert stale == [False, False, False, False, True]
+    assert not selection.stale(0) and not PolicySelection().stale(3)
+    selection.consider(_policy(1.0), 750, {"score": 80.0})
+    assert not selection.stale(3)
+
+
+def test_the_stress_groups_see_their_own_worlds_whatever_the_run_trains_on():
+    groups = {name: (sim, group) for sim, (name, *group) in zip(make_validation_sims(noise=False),
+                                                                VALIDATION_GROUPS, strict=True)}
+    narrow = groups["width 1.5, track noise"][0]
+    assert narrow.track_noise and narrow.width == 1.5
+    assert not groups["long chains"][0].track_noise
+    assert groups["random conditions"][0]._dynamics is not None  # the random world: limiter, latency, ...
+    assert groups["long chains"][0]._dynamics is None  # the ideal world
+    for spec in groups["tight bends"][0].track_specs:
+        for part in spec.split(","):
+            angle, rest = part.split("@")
+            radius, pairs = rest.split("x")
+            assert 90 <= abs(int(angle)) <= 180 and 4.0 <= float(radius) <= 6.0 and 6 <= int(pairs) <= 12

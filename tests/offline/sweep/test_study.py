@@ -63,6 +63,19 @@ def test_trial_ids_are_stable_and_change_with_what_the_trial_does():
     assert [t.trial_id for t in wider.trials()][:2] == ids  # more seeds keep the trials already there
 
 
+def test_training_conditions_are_an_option_and_the_ideal_world_keeps_the_trials_ids():
+    ids = [t.trial_id for t in study_of(SMALLEST).trials()]
+    ideal = study_of(SMALLEST.replace('episodes = 40', 'episodes = 40\nconditions = "ideal"'))
+    assert [t.trial_id for t in ideal.trials()] == ids
+    randomised = study_of(SMALLEST.replace('episodes = 40', 'episodes = 40\nconditions = "random"')).trials()
+    assert randomised[0].train["conditions"] == "random" and randomised[0].trial_id != ids[0]
+    assert randomised[0].label == "td3 fast under random"
+    axis = study_of(SMALLEST.replace("seed = [0, 1]", 'seed = [0]\nconditions = ["ideal", "lab"]')).trials()
+    assert [t.train.get("conditions", "ideal") for t in axis] == ["ideal", "lab"]
+    with pytest.raises(ConfigError, match=r"\[train\] conditions: unknown conditions 'foggy'"):
+        study_of(SMALLEST.replace('episodes = 40', 'episodes = 40\nconditions = "foggy"')).trials()
+
+
 def test_a_config_without_grid_or_evaluate_is_one_trial_of_every_suite():
     (trial,) = study_of('[train]\nalgo = "dqn"\n').trials()
     assert trial.train["preset"] == "fast" and trial.seed == 0
