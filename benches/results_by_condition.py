@@ -30,6 +30,7 @@ import argparse
 import hashlib
 import json
 import os
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -154,6 +155,8 @@ def run_job(job: Job, out: Path, digest: str | None) -> float:
     """One racer process; its results (with what made them) to OUT/NAME.json and .md. Returns wall s."""
     env = dict(os.environ, MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
     load0, t0 = os.getloadavg(), time.perf_counter()
+    if job.kind == "sil":  # the run's own field logs only (racer sil adds to what its --out holds)
+        shutil.rmtree(job.argv[job.argv.index("--out") + 1], ignore_errors=True)
     with tempfile.TemporaryDirectory() as tmp:
         argv = list(job.argv)
         if job.kind == "sim":
