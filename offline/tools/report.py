@@ -92,7 +92,7 @@ def summarise(log: FieldLog) -> RunSummary:
     unit_m = (log.header.get("deployment") or {}).get("unit_length_m") or C.UNIT_LENGTH_M
     laps = LapTracker(float(unit_m), pairs)
     for cycle in log.cycles:
-        laps.update(cycle.t, cycle.detections or [], cycle.odom)
+        laps.update(cycle.t, cycle.detections or [], cycle.odom, cycle.frame.t if cycle.frame else None)
     finished = reason == "finish"
     lap = laps.lap() if finished else None
     return RunSummary(

@@ -4,7 +4,8 @@ The robot has no ground truth. A marker's forward distance z at its last sight (
 camera's axis, onboard/perception/detect.py) is how much farther the robot has to drive to draw level
 with it, and the wheel odometry (path length, the chords between the cycles' odometry positions) says
 how far it drove since. So a marker is **passed** once the path driven since its last sight reaches
-z x the unit length:
+z x the unit length (since the frame's capture: the path length there is interpolated between the
+cycles' odometry, as the robot drove on during the camera's and the cycle's latency):
 
 - pair k (ids 2k-1, 2k) is passed when the path since the last cycle either of its markers was in
   view reaches their mean z: the pairs that came up and went behind (a pair ahead that was never in
@@ -61,9 +62,10 @@ class LapTracker:
     _finish_counts: bool = False
     _last: tuple[float, float, float, float] | None = None  # t, odometry x, y, speed (m/s)
 
-    def update(self, t: float, detections, odometry) -> None:
+    def update(self, t: float, detections, odometry, captured_t: float | None = None) -> None:
         """One cycle at clock time ``t`` (s): its detections ((id, x, z) units, or objects with those
-        attributes) and the odometry [x m, y m, heading, v m/s, ...] (None: no feedback yet)."""
+        attributes), the odometry [x m, y m, heading, v m/s, ...] (None: no feedback yet) and when its
+        frame was captured (clock s; None: at ``t``)."""
         if self.start_t is None:
             self.start_t = t
         t0, d0 = (t if self._last is None else self._last[0]), self.distance_m
@@ -73,7 +75,7 @@ class LapTracker:
                 self.distance_m += math.hypot(x - self._last[1], y - self._last[2])
             self._last = (t, x, y, speed)
         self._pass(t0, d0, t)
-        self._sight(detections)
+        self._sight(detections, _between(d0, self.distance_m, t0, t, t if captured_t is None else captured_t))
 
     def _pass(self, t0: float, d0: float, t: float) -> None:
         """Pairs and the finish line the path reached between the previous cycle and this one."""
@@ -87,8 +89,9 @@ class LapTracker:
             self.crossed_t = t0 + min(1.0, max(0.0, share)) * (t - t0)
             self.crossed_distance_m = target
 
-    def _sight(self, detections) -> None:
-        """Set the path lengths at which the markers in view will be passed."""
+    def _sight(self, detections, seen_at_m: float) -> None:
+        """Set the path lengths at which the markers in view will be passed; ``seen_at_m`` is the path
+        length where the frame was captured (the robot drove on while the frame travelled)."""
         ahead: dict[int, list[float]] = {}
         finish_z = None
         for marker_id, z in ((int(_get(d, 0, "id")), float(_get(d, 2, "z"))) for d in detections):
@@ -97,13 +100,13 @@ class LapTracker:
             elif self.pairs is None or marker_id <= 2 * self.pairs:
                 ahead.setdefault((marker_id + 1) // 2, []).append(z)
         for pair, zs in ahead.items():
-            self._targets[pair] = self.distance_m + max(0.0, sum(zs) / len(zs)) * self.unit_length_m
+            self._targets[pair] = seen_at_m + max(0.0, sum(zs) / len(zs)) * self.unit_length_m
         finish_from = 0 if self.pairs is None else max(0, self.pairs - FINISH_MARGIN_PAIRS)
         ids = {int(_get(d, 0, "id")) for d in detections}
         if highest_complete_pair(ids, self.pairs) >= finish_from:
             self._finish_counts = True
         if finish_z is not None and self._finish_counts and self.crossed_t is None:
-            self._finish_target_m = self.distance_m + max(0.0, finish_z) * self.unit_length_m
+            self._finish_target_m = seen_at_m + max(0.0, finish_z) * self.unit_length_m
 
     @property
     def pairs_passed(self) -> int:
@@ -142,6 +145,13 @@ class Lap:
     @property
     def avg_speed_m_s(self) -> float | None:
         return self.distance_m / self.time_s if self.time_s > 0 else None
+
+
+def _between(d0: float, d1: float, t0: float, t1: float, t: float) -> float:
+    """The path length at time t, linear between (t0, d0) and (t1, d1) and held within them."""
+    if t1 <= t0:
+        return d1
+    return d0 + (d1 - d0) * min(1.0, max(0.0, (t - t0) / (t1 - t0)))
 
 
 def _get(detection, index: int, name: str):

@@ -107,7 +107,7 @@ class Run:
         if cycle.pair is not None:
             self.highest_pair = max(self.highest_pair, cycle.pair.index)
         if self.laps is not None:
-            self.laps.update(cycle.t, cycle.detections, cycle.odom)
+            self.laps.update(cycle.t, cycle.detections, cycle.odom, cycle.frame.t if cycle.frame else None)
         self.writer.cycle(cycle)
 
     def close(self, reason: str, detail: str | None, *, pairs: int | None, now_s: float) -> None:

@@ -41,9 +41,19 @@ def test_a_racing_file_drives_the_base_at_its_speed_through_the_limiter_and_laps
     assert log.footer["lap_time_s"] == pytest.approx(result.lap_time_estimate_s, abs=1e-3)
 
 
-@pytest.mark.parametrize("policy, spec, start", [("pursuit-race", "left", "R"), ("pursuit", "right", "L")])
-def test_on_a_turn_the_field_logs_lap_time_is_within_the_bound_of_the_true_one(tmp_path, policy, spec, start):
-    result = run_once(policy, spec, start, log_dir=tmp_path, finish="line")
+@pytest.mark.parametrize(
+    "policy, spec, start, conditions",
+    [
+        ("pursuit-race", "left", "R", "ideal"),
+        ("pursuit", "right", "L", "ideal"),
+        ("pursuit-race", "0x8", "C", "lab"),
+    ],
+)
+def test_the_field_logs_lap_time_is_within_the_bound_of_the_true_one(
+    tmp_path, policy, spec, start, conditions
+):
+    """On turns, and under lab's camera latency (a frame shows the robot 76 ms before its tick)."""
+    result = run_once(policy, spec, start, log_dir=tmp_path, finish="line", conditions=conditions)
     assert result.finished and result.lap_time_s is not None
     assert abs(result.lap_time_error_s) <= LAP_ESTIMATE_BOUND_S
     assert result.avg_speed_estimate_m_s == pytest.approx(result.avg_speed_m_s, rel=0.01)

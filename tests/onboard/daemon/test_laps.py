@@ -56,3 +56,15 @@ def test_pairs_count_once_they_went_behind_and_misread_ids_do_not_count():
     assert tracker.passed == {1}  # 1.2 m driven: pair 1 is behind, pair 2 (1.7 m) is not
     drive(tracker, [[]] * 6, first=13)
     assert tracker.passed == {1, 2} and tracker.distance_m == pytest.approx(1.8)
+
+
+def test_a_sight_counts_from_where_its_frame_was_captured_not_from_the_cycle():
+    late, prompt = LapTracker(UNIT_M), LapTracker(UNIT_M)
+    for i in range(12):  # 0.1 m per cycle; the finish 1 unit ahead in cycle 2's frame
+        odometry = [0.1 * i, 0.0, 0.0, 0.5, 0.0]
+        sight = [(0, 0.0, 1.0)] if i == 2 else []
+        late.update(0.2 * i, sight, odometry, captured_t=0.2 * i - 0.1)  # captured half a cycle earlier
+        prompt.update(0.2 * i, sight, odometry)
+    assert prompt.lap().distance_m == pytest.approx(0.2 + UNIT_M)
+    assert late.lap().distance_m == pytest.approx(0.15 + UNIT_M)  # 0.05 m driven while it travelled
+    assert late.lap().time_s == pytest.approx(prompt.lap().time_s - 0.1)
