@@ -1,6 +1,6 @@
 """Tune the racing baseline (pursuit-race, onboard/control/pursuit.py RaceProfile) over a grid.
 
-    python benches/tune_pursuit_race.py [--conditions lab] [--tracks 8] [--runs 1] [--json OUT]
+    python benches/tune_pursuit_race.py [--stage 1|2] [--conditions lab] [--tracks 8] [--runs 1] [--json OUT]
 
 Every grid point drives the tuning tracks - random_chain_specs and random_track_specs (inner radii of
 6 and more) of offline/learning/training_tracks.py drawn from TUNING_SEED: their own tracks, none of
@@ -38,11 +38,20 @@ GRID = {
     "slow_bearing_rad": (0.25, 0.5, 1.0),
     "full_horizon_units": (0.0, 3.0),  # 0: the horizon does not slow the robot
 }
+# The second stage (--stage 2), around the first stage's choice, which lay on the grid's edges (the
+# lowest gain, the highest minimum speed, the widest bearing, no horizon term).
+REFINED_GRID = {
+    "gain": (0.75, 1.0, 1.5),
+    "min_speed_units_s": (0.7, 0.76, RaceProfile().max_speed_units_s),
+    "max_speed_units_s": (RaceProfile().max_speed_units_s,),
+    "slow_bearing_rad": (1.0, 2.0),
+    "full_horizon_units": (0.0,),
+}
 
 
-def grid_points() -> list[dict]:
-    """Every combination of GRID's values (min speed above max speed skipped)."""
-    points = [dict(zip(GRID, values, strict=True)) for values in itertools.product(*GRID.values())]
+def grid_points(grid: dict) -> list[dict]:
+    """Every combination of the grid's values (min speed above max speed skipped)."""
+    points = [dict(zip(grid, values, strict=True)) for values in itertools.product(*grid.values())]
     return [p for p in points if p["min_speed_units_s"] <= p["max_speed_units_s"]]
 
 
@@ -69,8 +78,8 @@ class GridPolicy:
         return pursuit_race_command(state, theta, has_pair, self.profile)
 
 
-def tune(conditions: str, track_count: int, runs: int, max_steps: int) -> dict:
-    points = grid_points()
+def tune(conditions: str, track_count: int, runs: int, max_steps: int, grid: dict) -> dict:
+    points = grid_points(grid)
     per_point = [Episode(spec, start) for spec in tuning_specs(track_count) for start in STARTS
                  for _ in range(runs)]
     episodes = per_point * len(points)
@@ -92,7 +101,7 @@ def tune(conditions: str, track_count: int, runs: int, max_steps: int) -> dict:
              for i, p in enumerate(points)]
     return {"conditions": conditions, "track_noise": True, "tracks": tuning_specs(track_count),
             "starts": list(STARTS), "runs": runs, "seed": TUNING_SEED,
-            "grid": {k: list(v) for k, v in GRID.items()}, "finish_band_pct": FINISH_BAND,
+            "grid": {k: list(v) for k, v in grid.items()}, "finish_band_pct": FINISH_BAND,
             "common_runs": int(common.sum()), "episodes_per_point": len(per_point),
             "points": table, "chosen": table[chosen], "seconds": seconds}
 
@@ -103,9 +112,11 @@ def main() -> None:
     parser.add_argument("--tracks", type=int, default=8, help="tracks of each kind (default 8)")
     parser.add_argument("--runs", type=int, default=1, help="runs per track and start (default 1)")
     parser.add_argument("--max-steps", type=int, default=2000)
+    parser.add_argument("--stage", type=int, choices=(1, 2), default=1, help="1: GRID, 2: REFINED_GRID")
     parser.add_argument("--json", type=Path)
     args = parser.parse_args()
-    result = tune(args.conditions, args.tracks, args.runs, args.max_steps)
+    grid = GRID if args.stage == 1 else REFINED_GRID
+    result = tune(args.conditions, args.tracks, args.runs, args.max_steps, grid)
     for p in sorted(result["points"], key=lambda p: (-p["finish_pct"], p["lap_time_common_s"] or 1e9))[:15]:
         print(p)
     print(f"{len(result['points'])} points x {result['episodes_per_point']} episodes, "

@@ -34,8 +34,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="v and w x S, as the robot's drive.speed_scale (default 1: the training speed)")
     parser.add_argument("--width", type=float, default=2.0, help="track width, units (default 2)")
     parser.add_argument("--runs", type=int, metavar="N",
-                        help="runs per track and start (default: segments 1, oval 30, stress 3, race 3, "
-                             "track 10)")
+                        help="runs per track and start (default: segments 1, oval 30, stress 3, "
+                             "race 1 (its ovals x10), track 10)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the whole evaluation (default 0)")
     parser.add_argument("--max-steps", type=int, metavar="N",
                         help="episode step limit (default 2000 / speed scale: 2000 at the training speed)")

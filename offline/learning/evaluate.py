@@ -45,7 +45,7 @@ STARTS = ("L", "C", "R")
 NOISE_SETTINGS = {"off": (False,), "on": (True,), "both": (False, True)}
 NOISE_LABEL = {False: "no-noise track", True: "noise track"}
 OVAL_SPECS = {"CW": "oval-cw", "ACW": "oval-acw"}
-DEFAULT_RUNS = {"segments": 1, "oval": 30, "stress": 3, "race": 3, "track": 10}
+DEFAULT_RUNS = {"segments": 1, "oval": 30, "stress": 3, "race": 1, "track": 10}
 
 
 @dataclass(frozen=True)

@@ -34,22 +34,24 @@ from offline.learning.evaluate import (
 )
 from onboard import contract as C
 
-# (group name, track specs or None for the 169 segment tracks); every track from every start.
+# (group name, track specs or None for the 169 segment tracks, runs per run of the suite); every track
+# from every start. The ovals run 10 times as often: a group of 2 tracks needs the runs to say much.
 RACE_GROUPS = (
-    ("oval CW", ("oval-cw",)),
-    ("oval ACW", ("oval-acw",)),
-    *((f"tight S-bends, inner radius {r}", tight_specs(r)) for r in (6, 5, 4)),
-    *((f"hairpins 120-180 deg, inner radius {r}", hairpin_specs(r)) for r in (10, 6)),
-    ("segments", None),
+    ("oval CW", ("oval-cw",), 10),
+    ("oval ACW", ("oval-acw",), 10),
+    *((f"tight S-bends, inner radius {r}", tight_specs(r), 1) for r in (6, 5, 4)),
+    *((f"hairpins 120-180 deg, inner radius {r}", hairpin_specs(r), 1) for r in (10, 6)),
+    ("segments", None, 1),
 )
 RACE_FINISH = "line"
 
 
 def race_episodes(groups, runs: int) -> list[Episode]:
-    """Every track of every group from every start, `runs` times, labelled with its group."""
-    return [Episode(spec, start, {"group": name}) for name, specs in groups
+    """Every track of every group from every start, `runs` times the group's factor, labelled with its
+    group."""
+    return [Episode(spec, start, {"group": name}) for name, specs, factor in groups
             for spec in (specs if specs is not None else segment_specs()) for start in STARTS
-            for _ in range(runs)]
+            for _ in range(runs * factor)]
 
 
 def run_race_batch(policy, episodes: list[Episode], *, noise: bool, condition: EvaluationSetting, seed: int,
@@ -128,14 +130,15 @@ def race_groups(batches, label: str, noise: bool, condition: EvaluationSetting, 
                           seed=batches.next_seed(), max_steps=batches.max_steps, desc=f"race, {label}",
                           conditions=batches.conditions, speed_scale=batches.speed_scale)
     by_group = group_by(rows, "group")
-    return {f"{label}, {name}": summarise_race(by_group[(name,)]) for name, _ in groups}
+    return {f"{label}, {name}": summarise_race(by_group[(name,)]) for name, *_ in groups}
 
 
 def race_markdown(data: dict) -> list[str]:
     """The race suite's table: one row per group."""
     head = ("| group | episodes | L | C | R | Finish % | lap time s | avg speed m/s | AVG Distance % | "
             "jitter rad/s | speed jitter m/s | deviation units | mean steps |")
-    lines = [f"### race ({data['runs']} run(s) per track and start, finish line, the policy's speed)", "",
+    lines = [f"### race ({data['runs']} run(s) per track and start, the ovals 10 times as many; finish line, "
+             "the policy's speed)", "",
              head, "|" + "---|" * (head.count("|") - 1)]
     for name, g in data["groups"].items():
         starts = g["finishes_per_start"]

@@ -26,7 +26,7 @@ def _straight_groups(policy_name: str) -> dict:
 
 
 def test_a_constant_speed_lap_of_a_straight_takes_its_length_over_the_speed(monkeypatch):
-    monkeypatch.setattr(race_suite, "RACE_GROUPS", (("straight", (STRAIGHT,)),))
+    monkeypatch.setattr(race_suite, "RACE_GROUPS", (("straight", (STRAIGHT,), 1),))
     (group,) = _straight_groups("pursuit").values()
     track = build_track(STRAIGHT)
     x0, y0, yaw = track.start_pose("C")
@@ -43,7 +43,7 @@ def test_the_centre_start_laps_the_straight_in_exactly_length_over_speed():
     track = build_track(STRAIGHT)
     x0, y0, yaw = track.start_pose("C")
     to_line = float(np.dot(np.asarray(track.finish_xy) - (x0, y0), (np.cos(yaw), np.sin(yaw))))
-    (centre,) = [e for e in race_suite.race_episodes((("straight", (STRAIGHT,)),), 1) if e.start == "C"]
+    (centre,) = [e for e in race_suite.race_episodes((("straight", (STRAIGHT,), 1),), 1) if e.start == "C"]
     (row,) = race_suite.run_race_batch(load_policy("pursuit"), [centre], noise=False,
                                        condition=EvaluationSetting(), seed=0, max_steps=400)
     assert row["start"] == "C" and row["finished"]
@@ -52,7 +52,7 @@ def test_the_centre_start_laps_the_straight_in_exactly_length_over_speed():
 
 
 def test_the_racing_baseline_laps_the_straight_faster_than_the_constant_speed_one(monkeypatch):
-    monkeypatch.setattr(race_suite, "RACE_GROUPS", (("straight", (STRAIGHT,)),))
+    monkeypatch.setattr(race_suite, "RACE_GROUPS", (("straight", (STRAIGHT,), 1),))
     (constant,) = _straight_groups("pursuit").values()
     (racing,) = _straight_groups("pursuit-race").values()
     assert racing["finish_pct"] == 100.0
@@ -81,7 +81,8 @@ def test_the_racing_baseline_drives_fast_on_the_straight_and_slows_into_a_tight_
 
 
 def test_racer_evaluate_suite_race_writes_the_racing_fields(monkeypatch, tmp_path, capsys):
-    monkeypatch.setattr(race_suite, "RACE_GROUPS", (("straight", (STRAIGHT,)), ("bend", ("0x4,90@10x6",))))
+    groups = (("straight", (STRAIGHT,), 1), ("bend", ("0x4,90@10x6",), 1))
+    monkeypatch.setattr(race_suite, "RACE_GROUPS", groups)
     out_json, out_md = tmp_path / "race.json", tmp_path / "race.md"
     assert racer(["evaluate", "pursuit-race", "--suite", "race", "--noise", "off", "--runs", "1",
                   "--json", str(out_json), "--markdown", str(out_md)]) == 0
