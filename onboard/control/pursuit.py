@@ -40,10 +40,12 @@ class RaceProfile:
     """The racing baseline's parameters; each may be an (N,) array to run N variants in one batch."""
 
     gain: float = DEFAULT_GAIN  # rad/s of turn per rad of heading error
-    min_speed_units_s: float = 0.4  # the speed at a bend, and without a pair in view
+    # The grid's choice under lab: the minimum speed at the cap, so the tuned baseline drives at the cap
+    # throughout; slowing for the bearing or the horizon cost lap time and finished no more runs.
+    min_speed_units_s: float = C.RACE_MAX_SPEED_UNITS_S  # the speed at a bend, and without a pair in view
     max_speed_units_s: float = C.RACE_MAX_SPEED_UNITS_S  # the speed on a straight
-    slow_bearing_rad: float = 0.3  # look-ahead bearing at which the speed is down to the minimum
-    full_horizon_units: float = 4.0  # farthest marker in view from which full speed is allowed (0: off)
+    slow_bearing_rad: float = 1.0  # look-ahead bearing at which the speed is down to the minimum
+    full_horizon_units: float = 0.0  # farthest marker in view from which full speed is allowed (0: off)
     max_angular_velocity_rad_s: float = C.RACE_MAX_ANGULAR_VELOCITY
 
 

@@ -15,7 +15,8 @@ from offline.world.sim import BatchSim
 from offline.world.track import build_track
 from onboard import contract as C
 from onboard.cli import main as racer
-from onboard.control.policy import load_policy
+from onboard.control.policy import PursuitPolicy, load_policy
+from onboard.control.pursuit import RaceProfile
 
 STRAIGHT = "0x6"
 
@@ -60,11 +61,11 @@ def test_the_racing_baseline_laps_the_straight_faster_than_the_constant_speed_on
     assert racing["avg_speed_m_s"] > constant["avg_speed_m_s"]
 
 
-def test_the_racing_baseline_drives_fast_on_the_straight_and_slows_into_a_tight_bend():
+def test_a_slowing_profile_drives_at_the_cap_on_the_straight_and_slows_into_a_tight_bend():
     sim = BatchSim(1, tracks=["0x8,150@6x10"], starts="C", autoreset=False, finish="line", seed=0)
     obs = sim.reset(seed=0)
     has_pair, theta = sim.observed_pair()
-    policy = load_policy("pursuit-race")
+    policy = PursuitPolicy(race=True, profile=RaceProfile(min_speed_units_s=0.4, slow_bearing_rad=0.3))
     speeds, arc = [], []
     for _ in range(300):
         w, v = policy.command(obs, theta, has_pair)
