@@ -2,8 +2,8 @@
 simulator's batch (offline/learning/evaluate.py: same tracks, starts, runs, camera preset and track
 noise), one row per track and the total, with both sides' Finish % and AVG Distance %.
 
-SIL's distance is given twice: from the field log (as `racer report` measures it: the highest marker
-pair the daemon steered by) and from the true pose (pair midpoints passed, the simulator's own measure).
+SIL's distance is given twice: from the field log (as `racer report` measures it: the marker pairs the
+robot estimates it passed) and from the true pose (pair midpoints passed, the simulator's own measure).
 """
 
 from __future__ import annotations
