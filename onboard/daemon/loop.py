@@ -19,7 +19,8 @@ act
     6. the base command: ``driver.set_velocity(v, w)`` when armed and safe, else ``driver.stop()``, at
        the deployment speeds (onboard/daemon/speeds.py);
     7. the cycle's record (onboard/daemon/fieldlog.py ``CycleRecord``), a field-log line while a run is
-       on (onboard/daemon/progress.py), and sd_notify status and watchdog pings.
+       on (onboard/daemon/runs.py), the run's pairs passed and lap estimate (onboard/daemon/laps.py;
+       under run.finish = "line" the next cycle's finish), and sd_notify status and watchdog pings.
 
 Every stage is timed with ``time.perf_counter`` (real compute time, also under a virtual clock), and
 the whole frame-to-command path also in process CPU time (what it costs without waiting for a core); the
