@@ -52,7 +52,7 @@ def stress_low(result: dict) -> str:
 def sim_table(files: dict, paper_names: dict, paper_sim: dict) -> list[str]:
     rows = ["| policy | conditions | segments Finish % no-noise / noise | oval (CW + ACW, L/C/R x 30) "
             "Finish % no-noise / noise | stress rows: mean Finish % (lowest row) | jitter rad/s, segments "
-            "no-noise | wall s | paper (Gazebo): segments / oval Finish % |",
+            "no-noise | wall s | paper (Gazebo, no conditions): segments / oval Finish % |",
             "|---|---|---|---|---|---|---|---|"]
     policies = ordered({k.split("-")[1] for k in files if k.startswith("sim-")})
     for policy in policies:
@@ -67,7 +67,7 @@ def sim_table(files: dict, paper_names: dict, paper_sim: dict) -> list[str]:
             g = group(r, "segments", "no-noise track")
             paper = paper_sim.get(paper_names.get(policy, ""))
             paper_cell = (f"{paper[0][0]:.1f} / {paper[0][1]:.1f}; {paper[1][0]:.1f} / {paper[1][1]:.1f}"
-                          if paper and cond == "ideal" else "")
+                          if paper else "")
             rows.append(f"| {policy} | {cond} | {seg} | {oval} | {stress_low(r)} | "
                         f"{g['jitter']:.4f} | {r['generated']['wall_s']:.0f} | {paper_cell} |" if g else "")
     return rows
