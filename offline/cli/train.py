@@ -24,8 +24,9 @@ def _positive_int(text: str) -> int:
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--algo", required=True, choices=sorted(ALGORITHMS), help="the learning algorithm")
     parser.add_argument("--noise", action="store_true", help="train on noisy tracks (markers displaced)")
-    parser.add_argument("--preset", default="fast", choices=["fast", "paper"],
-                        help="hyperparameters: fast (default, vectorised, randomised) or the paper's")
+    parser.add_argument("--preset", default="fast", choices=["fast", "paper", "race"],
+                        help="hyperparameters: fast (default, vectorised, randomised), the paper's, or "
+                             "race (td3: steering and speed to the finish line; docs/training.md)")
     parser.add_argument("--episodes", type=_positive_int, default=None,
                         help="episodes to train (default: the preset's)")
     parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")

@@ -9,7 +9,7 @@ A checkpoint (DIR/checkpoint.pt) is a ``torch.save`` dict:
   episode_log (one dict per episode), total_env_steps, wall_time_s, cpu_time_s, software_version.
 DIR/policy.pt is the same without agent_state and episode_log; the replay buffer is stored beside
 them (DIR/replay.npz) so that the checkpoint itself stays small. DIR/rewards.csv holds one row per
-episode, DIR/rewards.png plots it.
+episode (CSV_FIELDS; a racing run's also lap_time_s and avg_speed_m_s), DIR/rewards.png plots it.
 """
 
 from __future__ import annotations
@@ -123,8 +123,9 @@ def load_training_state(out: Path, agent: Agent) -> dict:
 
 def write_rewards(out: Path, episode_log: list[dict]) -> None:
     """DIR/rewards.csv (one row per episode) and DIR/rewards.png (reward per episode, as the paper)."""
+    fields = list(episode_log[0]) if episode_log else CSV_FIELDS  # racing runs add lap time and speed
     with open(Path(out) / "rewards.csv", "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=CSV_FIELDS)
+        writer = csv.DictWriter(f, fieldnames=fields)
         writer.writeheader()
         writer.writerows(episode_log)
     rewards = np.array([row["reward"] for row in episode_log], dtype=float)

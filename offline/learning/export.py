@@ -5,9 +5,12 @@ A checkpoint is the dict ``torch.save``'d by ``racer train`` (offline/learning/c
 (the hyperparameter dataclass), "policy_state": state_dict of the exported module, ...}`` plus the
 training-internal state for resuming. ``offline.learning.checkpoints.load_policy_module(path)`` turns it into
 ``(module, metadata)``: the module maps the raw observation float32 [batch, 12] (any scaling inside)
-to the TD3 normalised action [batch, 1] in [-1, 1] or the DQN Q-values [batch, 2]. Optional metadata
-keys ``linear_speed_units_s``, ``control_rate_hz``, ``unit_length_m``, ``max_angular_velocity_rad_s``
-and ``dqn_angular_velocities_rad_s`` override the contract's defaults when training used others.
+to the TD3 normalised action [batch, 1] in [-1, 1] (a racing policy's [batch, 2]: steering and speed)
+or the DQN Q-values [batch, 2]. Optional metadata keys ``linear_speed_units_s``, ``control_rate_hz``,
+``unit_length_m``, ``max_angular_velocity_rad_s`` and ``dqn_angular_velocities_rad_s`` override the
+contract's defaults when training used others. A racing run (config action "race") exports contract
+version 2: ``learned_speed``, its speed cap RACE_MAX_SPEED_UNITS_S and steering cap
+RACE_MAX_ANGULAR_VELOCITY, the mapping it trained with (contract.race_speeds).
 
 The export writes the ONNX graph (input ``obs``, output ``action`` or ``q_values``, dynamic batch),
 stores the contract and the training settings in metadata_props, runs onnx.checker, compares
@@ -41,12 +44,16 @@ def contract_from_metadata(meta: dict) -> tuple[C.PolicyContract, dict]:
     algorithm = meta.get("algo")
     if algorithm not in C.OUTPUT_NAMES:
         raise ConfigError(f"checkpoint algo is {algorithm!r}, expected one of {sorted(C.OUTPUT_NAMES)}")
+    racing = meta.get("config", {}).get("action") == "race"
+    speed = C.RACE_MAX_SPEED_UNITS_S if racing else C.LINEAR_SPEED_UNITS_S
+    max_w = C.RACE_MAX_ANGULAR_VELOCITY if racing else C.TD3_MAX_ANGULAR_VELOCITY
     contract = C.PolicyContract(
         algorithm=algorithm,
-        linear_speed_units_s=float(meta.get("linear_speed_units_s", C.LINEAR_SPEED_UNITS_S)),
+        linear_speed_units_s=float(meta.get("linear_speed_units_s", speed)),
         control_rate_hz=float(meta.get("control_rate_hz", C.CONTROL_RATE_HZ)),
         unit_length_m=float(meta.get("unit_length_m", C.UNIT_LENGTH_M)),
-        max_angular_velocity_rad_s=float(meta.get("max_angular_velocity_rad_s", C.TD3_MAX_ANGULAR_VELOCITY)),
+        max_angular_velocity_rad_s=float(meta.get("max_angular_velocity_rad_s", max_w)),
+        learned_speed=racing,
         angular_velocities_rad_s=tuple(
             float(w) for w in meta.get("dqn_angular_velocities_rad_s", C.DQN_ANGULAR_VELOCITIES)
         ),
@@ -105,7 +112,7 @@ def torch_outputs(module, obs: np.ndarray, contract: C.PolicyContract) -> np.nda
     """The module's outputs on `obs`; RacerError unless there is one per row of the contract's width."""
     import torch
 
-    width = 1 if contract.algorithm == "td3" else len(contract.angular_velocities_rad_s)
+    width = contract.output_width
     with torch.no_grad():
         expected = module(torch.from_numpy(obs)).numpy()
     if expected.shape != (len(obs), width):

@@ -75,9 +75,10 @@ def make_training_sims(config: TrainingSettings, noise: bool, seed: int,
     "paper": one simulator of the paper's training (two random paper segments per episode).
     "randomised": the robots split over RANDOMISED_GROUPS. `noise` turns on track noise (marker
     positions and angles displaced per episode) everywhere; `conditions` names the world conditions of
-    every simulator (offline/world/conditions.py).
+    every simulator (offline/world/conditions.py); config.finish is their finish rule.
     """
-    common = dict(track_noise=noise, max_steps=config.max_steps, autoreset=True, conditions=conditions)
+    common = dict(track_noise=noise, max_steps=config.max_steps, autoreset=True, conditions=conditions,
+                  finish=config.finish)
     if config.tracks == "paper":
         return [BatchSim(config.num_envs, camera=config.camera, seed=seed, **common)]
     if config.tracks != "randomised":

@@ -1,10 +1,11 @@
 """TD3 (Fujimoto et al. 2018): twin critics, target-policy smoothing, delayed actor and target updates.
 
-Read top to bottom: the hyperparameters and their two presets, the networks (the actor is the module
+Read top to bottom: the hyperparameters and their presets, the networks (the actor is the module
 that is exported to ONNX: raw observation (batch, 12) -> normalised action (batch, 1) in [-1, 1],
-mapped to a * TD3_MAX_ANGULAR_VELOCITY rad/s by the runtime), then the agent: acting with
-exploration noise and one gradient step (the replay buffer, mirroring and the resume state are
-common.py's Agent), and last the algorithm's record in the registry.
+mapped to a * TD3_MAX_ANGULAR_VELOCITY rad/s by the runtime; the race preset's (batch, 2), steering
+and speed by contract.race_speeds), then the agent: acting with exploration noise and one gradient
+step (the replay buffer, mirroring and the resume state are common.py's Agent), and last the
+algorithm's record in the registry.
 
 Optional CAPS regularisation (Mysore et al. 2021) adds to the actor loss a temporal term
 |pi(s) - pi(s')| and a spatial term |pi(s) - pi(s + N(0, sigma))|, which smooths the steering.
@@ -63,42 +64,68 @@ PRESETS: dict[str, TD3Config] = {
         caps_temporal=0.5,
         caps_spatial=0.5,
     ),
+    # Racing (issue 16): steering and speed, to the finish line, rewarded for progress along the track
+    # (common.py TrainingSettings); trained under `--conditions random` (docs/training.md).
+    "race": TD3Config(
+        **{**FAST_RUN_SETTINGS, "validate_every": 250},
+        actor_lr=3e-4,
+        critic_lr=1e-3,
+        batch_size=512,
+        exploration_noise=0.2,
+        gradient_steps_per_transition=0.25,
+        warmup_episodes=200,
+        caps_temporal=0.5,
+        caps_spatial=0.5,
+        action="race",
+        finish="line",
+        reward="race",
+        progress_weight=2.0,
+        smoothness_penalty=0.02,
+        failure_penalty=0.5,
+    ),
 }
 
 
 # --- networks -----------------------------------------------------------------------------------------
 class Actor(nn.Module):
-    """Raw observation (batch, 12) -> normalised action (batch, 1) in [-1, 1]. The exported module.
+    """Raw observation (batch, 12) -> normalised action (batch, width) in [-1, 1]. The exported module.
+    width 1: steering; 2: steering and speed (racing).
 
-    Mirror symmetric (option): pi(s) = (f(s) - f(mirror(s))) / 2, so the mirrored situation gets
-    exactly the opposite turn and the policy cannot prefer one side.
+    Mirror symmetric (option): steering pi(s) = (f(s) - f(mirror(s))) / 2, so the mirrored situation
+    gets exactly the opposite turn and the policy cannot prefer one side; a racing speed is even,
+    (f(s) + f(mirror(s))) / 2: the same on the mirrored track.
     """
 
-    def __init__(self, hidden: tuple[int, ...], obs_scaling: bool, mirror_symmetric: bool):
+    def __init__(self, hidden: tuple[int, ...], obs_scaling: bool, mirror_symmetric: bool, width: int = 1):
         super().__init__()
         self.scaler = ObservationScaler(obs_scaling)
-        self.net = mlp([C.OBS_SIZE, *hidden, 1])
+        self.net = mlp([C.OBS_SIZE, *hidden, width])
         self.mirror_symmetric = mirror_symmetric
+        self.width = width
+        if width == 2:  # steering odd under the mirror, speed even (steering policies keep their state_dict)
+            self.register_buffer("mirror_sign", torch.tensor([-1.0, 1.0]))
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         if self.mirror_symmetric:  # both views in one pass: (2, batch, 12)
             both = torch.tanh(self.net(self.scaler(torch.stack([obs, mirror_obs(obs)]))))
-            return 0.5 * (both[0] - both[1])
+            if self.width == 1:
+                return 0.5 * (both[0] - both[1])
+            return 0.5 * (both[0] + self.mirror_sign * both[1])
         return torch.tanh(self.net(self.scaler(obs)))
 
 
 class TwinCritic(nn.Module):
-    """TD3's two critics, computed together: (observation (batch, 12), action (batch, 1)) -> Q (2, batch).
+    """TD3's two critics, computed together: (observation (batch, 12), action (batch, width)) -> Q (2, batch).
 
-    Each critic is an MLP 13 -> hidden -> 1 (ReLU); every layer holds both critics' weights, shape
+    Each critic is an MLP 12 + width -> hidden -> 1 (ReLU); every layer holds both critics' weights, shape
     (2, in, out), so one batched matrix product serves both (small networks on a CPU are bound by the
     number of operations, not by their size).
     """
 
-    def __init__(self, hidden: tuple[int, ...], obs_scaling: bool):
+    def __init__(self, hidden: tuple[int, ...], obs_scaling: bool, action_width: int = 1):
         super().__init__()
         self.scaler = ObservationScaler(obs_scaling)
-        sizes = [C.OBS_SIZE + 1, *hidden, 1]
+        sizes = [C.OBS_SIZE + action_width, *hidden, 1]
         self.weights = nn.ParameterList()
         self.biases = nn.ParameterList()
         for fan_in, fan_out in zip(sizes[:-1], sizes[1:], strict=True):
@@ -116,22 +143,29 @@ class TwinCritic(nn.Module):
         return x.squeeze(2)
 
 
+def action_width(config: TD3Config) -> int:
+    """Columns of the action: 2 for racing (steering, speed), else 1 (steering)."""
+    return 2 if config.action == "race" else 1
+
+
 def build_policy(config: TD3Config) -> Actor:
-    return Actor(tuple(config.actor_hidden), config.obs_scaling, config.mirror_symmetric)
+    width = action_width(config)
+    return Actor(tuple(config.actor_hidden), config.obs_scaling, config.mirror_symmetric, width)
 
 
 # --- the agent ----------------------------------------------------------------------------------------
 class TD3Agent(Agent):
     state_names = ("actor", "critics", "actor_target", "critics_target", "actor_optimizer",
                    "critic_optimizer")
-    action_shape = (1,)  # a normalised action in [-1, 1]
+    action_shape = (1,)  # a normalised action in [-1, 1]; racing: (2,), steering and speed
     action_dtype = np.float32
 
     def __init__(self, config: TD3Config, seed: int = 0):
+        self.action_shape = (action_width(config),)
         super().__init__(config, seed)
         self.torch_rng = torch.Generator().manual_seed(seed)  # the smoothing and CAPS noise
         self.actor = build_policy(config)
-        self.critics = TwinCritic(tuple(config.critic_hidden), config.obs_scaling)
+        self.critics = TwinCritic(tuple(config.critic_hidden), config.obs_scaling, action_width(config))
         self.actor_target = copy.deepcopy(self.actor)
         self.critics_target = copy.deepcopy(self.critics)
         self.actor_optimizer = torch.optim.Adam(self.actor.parameters(), lr=config.actor_lr)
@@ -146,20 +180,21 @@ class TD3Agent(Agent):
         return episodes_done >= self.config.warmup_episodes and self.buffer.size >= self.config.batch_size
 
     def act(self, obs: np.ndarray, *, explore: bool, episodes_done: int = 0) -> np.ndarray:
-        """Normalised actions (N,) for observations (N, 12): random in warm-up, policy + noise when
-        exploring, the plain policy otherwise."""
-        n = len(obs)
+        """Normalised actions (N,) for observations (N, 12), racing (N, 2): random in warm-up, policy +
+        noise when exploring, the plain policy otherwise."""
+        size = len(obs) if self.action_shape == (1,) else (len(obs), *self.action_shape)
         if explore and episodes_done < self.config.warmup_episodes:
-            return self.rng.uniform(-1.0, 1.0, size=n).astype(np.float32)
+            return self.rng.uniform(-1.0, 1.0, size=size).astype(np.float32)
         with torch.no_grad():
-            action = self.actor(torch.as_tensor(obs, dtype=torch.float32)).squeeze(1).numpy()
+            action = self.actor(torch.as_tensor(obs, dtype=torch.float32)).reshape(size).numpy()
         if explore:
-            action = action + self.rng.normal(0.0, self.config.exploration_noise, size=n)
+            action = action + self.rng.normal(0.0, self.config.exploration_noise, size=size)
         return np.clip(action, -1.0, 1.0).astype(np.float32)
 
-    @staticmethod
-    def mirror_actions(actions: torch.Tensor) -> torch.Tensor:
-        return -actions  # the turn negated
+    def mirror_actions(self, actions: torch.Tensor) -> torch.Tensor:
+        if self.action_shape == (1,):
+            return -actions  # the turn negated
+        return actions * self.actor.mirror_sign  # the turn negated, a racing speed kept
 
     def _randn(self, like: torch.Tensor) -> torch.Tensor:
         return torch.randn(like.shape, generator=self.torch_rng)

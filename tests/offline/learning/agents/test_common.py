@@ -16,7 +16,8 @@ from onboard import contract as C
 @pytest.mark.parametrize("name", ["td3", "dqn"])
 def test_each_record_of_the_registry_holds_its_algorithms_parts(name):
     algorithm = ALGORITHMS[name]
-    assert algorithm.name == name and set(algorithm.presets) == {"paper", "fast"}
+    racing = {"race"} if name == "td3" else set()
+    assert algorithm.name == name and set(algorithm.presets) == {"paper", "fast"} | racing
     assert all(isinstance(p, algorithm.config_class) for p in algorithm.presets.values())
     assert issubclass(algorithm.config_class, TrainingSettings) and issubclass(algorithm.agent_class, Agent)
     module = algorithm.build_policy(algorithm.presets["fast"])
