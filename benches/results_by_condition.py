@@ -152,34 +152,84 @@ def up_to_date(out: Path, job: Job, digest: str | None) -> bool:
 
 
 def run_job(job: Job, out: Path, digest: str | None) -> float:
-    """One racer process; its results (with what made them) to OUT/NAME.json and .md. Returns wall s."""
-    env = dict(os.environ, MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
+    """One run; its results (with what made them) to OUT/NAME.json and .md. Returns wall s."""
     load0, t0 = os.getloadavg(), time.perf_counter()
-    if job.kind == "sil":  # the run's own field logs only (racer sil adds to what its --out holds)
-        shutil.rmtree(job.argv[job.argv.index("--out") + 1], ignore_errors=True)
     with tempfile.TemporaryDirectory() as tmp:
-        argv = list(job.argv)
         if job.kind == "sim":
-            argv += ["--json", f"{tmp}/r.json", "--markdown", f"{tmp}/r.md"]
-        done = subprocess.run([*RACER, *argv], cwd=ROOT, env=env, capture_output=True, text=True)
-        if done.returncode != 0:
-            raise RuntimeError(f"{job.name}: racer {' '.join(job.argv)} failed: {done.stderr.strip()[-400:]}")
-        wall = time.perf_counter() - t0
-        generated = {"argv": job.argv, "policy_sha256": digest, "commit": commit(), "wall_s": round(wall, 1),
-                     "load_average_start": [round(v, 2) for v in load0],
-                     "load_average_end": [round(v, 2) for v in os.getloadavg()],
-                     "finished_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
-        if job.kind == "sim":
-            result = json.loads(Path(f"{tmp}/r.json").read_text())
-            text = Path(f"{tmp}/r.md").read_text()
+            racer(job, [*job.argv, "--json", f"{tmp}/r.json", "--markdown", f"{tmp}/r.md"])
+            result, text = json.loads(Path(f"{tmp}/r.json").read_text()), Path(f"{tmp}/r.md").read_text()
+            wall = time.perf_counter() - t0
         else:
-            result, text = sil_result(job, done.stdout)
+            load0, wall, stdout = race_in_sil(job)
+            result, text = sil_result(job, stdout)
+    generated = {"argv": job.argv, "policy_sha256": digest, "commit": commit(), "wall_s": round(wall, 1),
+                 "load_average_start": [round(v, 2) for v in load0],
+                 "load_average_end": [round(v, 2) for v in os.getloadavg()],
+                 "finished_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
     result = {"generated": generated, **job.meta, **result}
     (out / f"{job.name}.md").write_text(f"`racer {' '.join(job.argv)}` ({wall:.0f} s wall)\n\n{text}")
     tmp_json = out / f"{job.name}.json.tmp"
     tmp_json.write_text(json.dumps(result, indent=2) + "\n")
     tmp_json.replace(out / f"{job.name}.json")  # the file appears whole, so an interrupted run is redone
     return wall
+
+
+def racer(job: Job, argv: list[str]) -> str:
+    """`racer ARGV` in its own process from the checkout; its stdout. A failure raises RuntimeError."""
+    env = dict(os.environ, MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
+    done = subprocess.run([*RACER, *argv], cwd=ROOT, env=env, capture_output=True, text=True)
+    if done.returncode != 0:
+        raise RuntimeError(f"{job.name}: racer {' '.join(argv)} failed: {done.stderr.strip()[-400:]}")
+    return done.stdout
+
+
+def race_in_sil(job: Job) -> tuple[tuple, float, str]:
+    """`racer sil ... --compare-sim` in two steps, so that a failure of the simulator's side keeps the
+    software in the loop's runs: racer sil without --compare-sim (recorded in LOGS/NAME/step1.json and
+    skipped when that holds the same command), then the comparison on its sil-summary.json
+    (offline/sil/compare.py, as --compare-sim runs it). Returns (load at start, wall s, stdout)."""
+    logs = Path(job.argv[job.argv.index("--out") + 1])
+    step1 = logs / "step1.json"
+    done = json.loads(step1.read_text()) if step1.is_file() else {}
+    if done.get("argv") != job.argv or not (logs / "sil-summary.json").is_file():
+        shutil.rmtree(logs, ignore_errors=True)  # the run's own field logs only (racer sil adds to --out)
+        load0, t0 = os.getloadavg(), time.perf_counter()
+        stdout = racer(job, [a for a in job.argv if a != "--compare-sim"])
+        done = {"argv": job.argv, "wall_s": time.perf_counter() - t0, "load_average_start": load0,
+                "stdout": stdout}
+        step1.write_text(json.dumps(done) + "\n")
+    t0 = time.perf_counter()
+    second = [sys.executable, __file__, "--compare-in", str(logs), "--argv", json.dumps(job.argv)]
+    comparison = subprocess.run(second, cwd=ROOT, capture_output=True, text=True)
+    if comparison.returncode != 0:
+        raise RuntimeError(f"{job.name}: the simulator's side failed: {comparison.stderr.strip()[-400:]}")
+    wall = done["wall_s"] + time.perf_counter() - t0
+    return tuple(done["load_average_start"]), wall, done["stdout"] + "\n" + comparison.stdout
+
+
+def compare_in(logs: Path, argv: list[str]) -> None:
+    """The simulator on the episodes of LOGS/sil-summary.json, as `racer sil ARGV --compare-sim` runs it:
+    LOGS/sim-comparison.json and its table on stdout."""
+    from types import SimpleNamespace
+
+    from offline.sil.compare import compare_with_simulator, comparison_table
+    from offline.tools import report
+
+    runs = json.loads((logs / "sil-summary.json").read_text())
+    results = [SimpleNamespace(spec=r["spec"], start=r["start"], finished=r["finished"],
+                               progress=r["progress"], log_path=Path(r["log"]) if r["log"] else None)
+               for r in runs]
+
+    def option(name: str, default: str) -> str:
+        return argv[argv.index(name) + 1] if name in argv else default
+
+    rows = compare_with_simulator(argv[1], results, noise="--noise" in argv,
+                                  camera=option("--camera", "d435"), seed=int(option("--seed", "0")),
+                                  max_cycles=int(option("--max-cycles", "0")) or None,
+                                  conditions=option("--conditions", "ideal"),
+                                  speed_scale=float(option("--speed-scale", "1")))
+    (logs / "sim-comparison.json").write_text(json.dumps(rows, indent=2) + "\n")
+    print(report.text_table(*comparison_table(rows)))
 
 
 def commit() -> str:
@@ -240,7 +290,12 @@ def main() -> int:
     parser.add_argument("--force", action="store_true", help="redo files that are up to date")
     parser.add_argument("--list", action="store_true", help="print the jobs and whether each is up to date")
     parser.add_argument("--summary-only", action="store_true", help="only rebuild summary.md")
+    parser.add_argument("--compare-in", type=Path, help=argparse.SUPPRESS)  # the second step of a SIL run
+    parser.add_argument("--argv", help=argparse.SUPPRESS)
     args = parser.parse_args()
+    if args.compare_in:
+        compare_in(args.compare_in, json.loads(args.argv))
+        return 0
     args.out.mkdir(parents=True, exist_ok=True)
     args.logs.mkdir(parents=True, exist_ok=True)
     pols = policies(args.logs)
