@@ -61,13 +61,13 @@ def test_the_racing_baseline_laps_the_straight_faster_than_the_constant_speed_on
     assert racing["avg_speed_m_s"] > constant["avg_speed_m_s"]
 
 
-def test_a_slowing_profile_drives_at_the_cap_on_the_straight_and_slows_into_a_tight_bend():
-    sim = BatchSim(1, tracks=["0x8,150@6x10"], starts="C", autoreset=False, finish="line", seed=0)
+def test_a_slowing_profile_drives_at_the_cap_on_a_straight_slows_in_a_tight_bend_and_speeds_up_after():
+    sim = BatchSim(1, tracks=["0x8,150@6x10,0x10"], starts="C", autoreset=False, finish="line", seed=0)
     obs = sim.reset(seed=0)
     has_pair, theta = sim.observed_pair()
     policy = PursuitPolicy(race=True, profile=RaceProfile(min_speed_units_s=0.4, slow_bearing_rad=0.3))
     speeds, arc = [], []
-    for _ in range(300):
+    for _ in range(600):
         w, v = policy.command(obs, theta, has_pair)
         obs, _, terminated, truncated, info = sim.step(w, v)
         theta, has_pair = info["theta"], info["has_pair"]
@@ -76,9 +76,12 @@ def test_a_slowing_profile_drives_at_the_cap_on_the_straight_and_slows_into_a_ti
         if terminated[0] or truncated[0]:
             break
     speeds, arc = np.array(speeds), np.array(arc)
-    on_straight = speeds[arc < 3.0]
-    assert on_straight.max() == pytest.approx(policy.contract.linear_speed_units_s)
-    assert speeds[arc > 9.0].min() < on_straight.max()
+    assert info["finished"][0]
+    cap = policy.contract.linear_speed_units_s
+    bend = (arc > 9.0) & (arc < 24.0)  # the 150-degree bend: about 18 units of arc from 8 units on
+    assert speeds[arc < 3.0].max() == pytest.approx(cap)
+    assert speeds[bend].min() < 0.9 * cap
+    assert speeds[arc > 30.0].max() > 0.99 * cap  # back up on the straight after it
 
 
 def test_racer_evaluate_suite_race_writes_the_racing_fields(monkeypatch, tmp_path, capsys):
