@@ -4,8 +4,8 @@ Every `validate_every` episodes (and at the end) the greedy policy drives VALIDA
 exported policy is the one with the best mean finish rate so far, a later one winning a tie
 (PolicySelection). The groups' tracks are unlike the evaluation's tables: their own seed, long chains
 of paper segments instead of the oval, random tight bends instead of the named S-bends and hairpins.
-With `validation_patience` K > 0 a run stops once K validations in a row have not beaten the best
-(PolicySelection.stale).
+With `validation_patience` K > 0 a run stops once K validations in a row have not beaten a best of at
+least `early_stop_min_score` (PolicySelection.stale).
 """
 
 from __future__ import annotations
@@ -39,9 +39,8 @@ VALIDATION_SEED = 20_260_000
 VALIDATION_MAX_STEPS = 1500
 
 
-def make_validation_sims(noise: bool, finish: str = "seen") -> list[BatchSim]:
-    """One BatchSim (auto-reset off) per validation group; `noise` is the run's track noise, `finish`
-    its finish rule (racing: "line", offline/learning/racing.py)."""
+def make_validation_sims(noise: bool) -> list[BatchSim]:
+    """One BatchSim (auto-reset off) per validation group; `noise` is the run's track noise."""
     rng = np.random.default_rng(VALIDATION_SEED)
     sims = []
     for _, tracks, camera, noise_per_unit, dropout, width, track_noise, world in VALIDATION_GROUPS:
@@ -53,8 +52,7 @@ def make_validation_sims(noise: bool, finish: str = "seen") -> list[BatchSim]:
         model = replace(camera_model(camera), noise_per_unit=noise_per_unit, dropout=dropout)
         sims.append(BatchSim(VALIDATION_ROBOTS, tracks=specs, starts=["L", "C", "R"],
                              track_noise=noise if track_noise is None else track_noise, camera=model,
-                             width=width, max_steps=VALIDATION_MAX_STEPS, autoreset=False, conditions=world,
-                             finish=finish))
+                             width=width, max_steps=VALIDATION_MAX_STEPS, autoreset=False, conditions=world))
     return sims
 
 
@@ -101,9 +99,11 @@ class PolicySelection:
             self.record = {"rule": "best validation", "episode": episode, "validation": result}
         self.record["history"] = history
 
-    def stale(self, patience: int) -> bool:
-        """The last `patience` validations all scored below the best before them (never, for patience 0)."""
+    def stale(self, patience: int, min_score: float = 0.0) -> bool:
+        """The best score before the last `patience` validations is at least `min_score` and none of them
+        beat it (never, for patience 0)."""
         scores = [score for _, score in (self.record or {}).get("history", [])]
         if patience <= 0 or len(scores) <= patience:
             return False
-        return max(scores[-patience:]) <= max(scores[:-patience])
+        best_before = max(scores[:-patience])
+        return best_before >= min_score and max(scores[-patience:]) <= best_before

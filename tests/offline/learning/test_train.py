@@ -77,9 +77,10 @@ def test_a_run_stops_once_its_validation_has_gone_stale(tmp_path, monkeypatch):
     cap = 400
     checkpoint = train("td3", episodes=cap, out=tmp_path / "run", progress=False,
                        overrides={"num_envs": 8, "max_steps": 40, "warmup_episodes": 0, "batch_size": 32,
-                                  "validate_every": 4, "validation_patience": 2})
+                                  "validate_every": 4, "validation_patience": 2, "early_stop_min_score": 0.0})
     history = checkpoint["selection"]["history"]
-    stale_at = [PolicySelection(record={"history": history[:i]}).stale(2) for i in range(1, len(history) + 1)]
+    stale_at = [PolicySelection(record={"history": history[:i]}).stale(2, 0.0)
+                for i in range(1, len(history) + 1)]
     # it stopped at the first validation that left the best two validations behind, long before the cap
     assert stale_at[-1] and not any(stale_at[:-1])
     assert checkpoint["episodes"] == history[-1][0] < cap
@@ -93,5 +94,6 @@ def test_the_fast_td3_stops_early_and_the_others_train_every_episode():
     fast = ALGORITHMS["td3"].presets["fast"]
     assert (fast.validate_every, fast.validation_patience) == (125, 4)
     assert fast.gradient_steps_per_transition == 0.125
+    assert fast.early_stop_min_score == 50.0
     assert ALGORITHMS["dqn"].presets["fast"].validation_patience == 0
     assert all(ALGORITHMS[a].presets["paper"].validation_patience == 0 for a in ("td3", "dqn"))

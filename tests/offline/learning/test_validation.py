@@ -61,6 +61,7 @@ def test_the_selection_goes_stale_after_patience_validations_without_a_better_sc
     # 70 at the second validation; a tie (the fourth) does not beat it, so the fifth is the third without
     assert stale == [False, False, False, False, True]
     assert not selection.stale(0) and not PolicySelection().stale(3)
+    assert not selection.stale(3, min_score=75.0)  # a best below the floor is no peak to stop after
     selection.consider(_policy(1.0), 750, {"score": 80.0})
     assert not selection.stale(3)
 
