@@ -6,7 +6,7 @@ transition. Finished episodes (the simulators reset those robots by themselves) 
 DIR/rewards.csv. Every CHECKPOINT_EVERY_EPISODES episodes and at the end the run is saved
 (offline/learning/checkpoints.py); a resumed run continues from DIR's checkpoint with the same
 settings, its robots starting fresh episodes. Its parts: the tracks in training_tracks.py, the
-choice of the exported policy in validation.py.
+choice of the exported policy in validation.py, racing's commands, reward and validation in racing.py.
 """
 
 from __future__ import annotations
@@ -26,6 +26,14 @@ from offline.learning.checkpoints import (
     read_checkpoint,
     save_training_state,
     write_rewards,
+)
+from offline.learning.racing import (
+    ActionMemory,
+    check_racing_settings,
+    commands_of,
+    learning_reward,
+    race_episode_columns,
+    validate_race,
 )
 from offline.learning.training_tracks import make_training_sims
 from offline.learning.validation import PolicySelection, make_validation_sims, validate
@@ -53,6 +61,7 @@ class TrainingRun:
     earlier_wall_time_s: float = 0.0  # spent by the earlier processes of a resumed run
     earlier_cpu_time_s: float = 0.0
     selection: PolicySelection = field(default_factory=PolicySelection)
+    action_memory: dict[int, ActionMemory] = field(default_factory=dict)  # per simulator, the last actions
     # This process's start of training: its wall and CPU clocks, and total_env_steps then.
     started_wall_s: float = 0.0
     started_cpu_s: float = 0.0
@@ -66,8 +75,11 @@ class TrainingRun:
 def start_run(algo: str, *, preset: str, noise: bool, episodes: int | None, seed: int, out: Path,
               resume: bool, overrides: dict, conditions: str = "ideal") -> TrainingRun:
     """A new run into `out`, or (resume) the one saved there; ConfigError when that does not fit."""
+    if preset not in ALGORITHMS[algo].presets:
+        raise ConfigError(f"{algo} has no preset {preset!r} (it has {', '.join(ALGORITHMS[algo].presets)})")
     config = ALGORITHMS[algo].presets[preset]
     config = replace(config, seed=seed, episodes=episodes or config.episodes, **overrides)
+    check_racing_settings(algo, config)
     torch.set_num_threads(config.torch_threads)
     agent = ALGORITHMS[algo].agent_class(config, seed=seed)
     run = TrainingRun(out, algo, preset, noise, seed, config, agent, conditions)
@@ -110,32 +122,31 @@ def save_run(run: TrainingRun) -> None:
 
 
 def collect_transitions(run: TrainingRun, sims: list[BatchSim], observations: list[np.ndarray],
-                        angular_velocity) -> int:
+                        commands) -> int:
     """Every robot acts once, exploring; `observations` (one array per simulator) move on in place.
     Returns the number of transitions collected."""
     obs = np.concatenate(observations)
     actions = run.agent.act(obs, explore=True, episodes_done=len(run.episode_log))
     split_actions = np.split(actions, np.cumsum([len(o) for o in observations])[:-1])
     for g, sim in enumerate(sims):
-        observations[g] = step_simulator(run, sim, observations[g], split_actions[g], angular_velocity)
+        observations[g] = step_simulator(run, sim, observations[g], split_actions[g], commands,
+                                         run.action_memory.setdefault(g, ActionMemory()))
     run.total_env_steps += len(obs)
     return len(obs)
 
 
 def step_simulator(run: TrainingRun, sim: BatchSim, obs: np.ndarray, actions: np.ndarray,
-                   angular_velocity) -> np.ndarray:
+                   commands, memory: ActionMemory) -> np.ndarray:
     """Step one simulator: its transitions to the replay buffer, its finished episodes to the log.
     Returns the next observations (a finished robot's first one of its next episode)."""
     config = run.config
     specs = sim.track_specs
-    next_obs, rewards, terminated, truncated, info = sim.step(angular_velocity(actions))
+    next_obs, rewards, terminated, truncated, info = sim.step(*commands(actions))
     done = terminated | truncated
     final_obs = np.where(done[:, None], info["final_obs"], next_obs)
     terminal = terminated & ~(config.bootstrap_on_finish & info["finished"])
-    # The learning reward: scaled, minus the centring term (the deviation is privileged information).
-    offset = info["deviation"] / (0.5 * sim.width)  # 1 = at the edge
-    learning_reward = config.reward_scale * rewards - config.centre_penalty * offset**2
-    run.agent.observe(obs, actions, learning_reward, final_obs, terminal.astype(np.float32))
+    reward = learning_reward(config, rewards, info, sim.width, actions, memory, done)
+    run.agent.observe(obs, actions, reward, final_obs, terminal.astype(np.float32))
     for i in np.flatnonzero(done):
         run.episode_log.append({
             "episode": len(run.episode_log) + 1,
@@ -144,8 +155,19 @@ def step_simulator(run: TrainingRun, sim: BatchSim, obs: np.ndarray, actions: np
             "progress": round(float(info["progress"][i]), 4),
             "finished": int(info["finished"][i]),
             "segments": specs[i],
+            **(race_episode_columns(info, i) if config.action == "race" else {}),
         })
     return next_obs
+
+
+def consider_validation(run: TrainingRun, angular_velocity, sims: list[BatchSim]) -> None:
+    """Validate the current greedy policy (a racing run by racing.py's score, the others by the finish
+    rate, validation.py) and let the selection keep it if it is the best so far."""
+    if run.config.action == "race":
+        result = validate_race(run.agent, sims)
+    else:
+        result = validate(run.agent, angular_velocity, sims)
+    run.selection.consider(run.agent.policy, len(run.episode_log), result)
 
 
 def take_gradient_steps(agent: Agent, credit: float) -> float:
@@ -190,24 +212,25 @@ def train(algo: str, *, preset: str = "fast", noise: bool = False, episodes: int
                     resume=resume, overrides=overrides or {}, conditions=conditions)
     config, agent, log = run.config, run.agent, run.episode_log
     angular_velocity = ALGORITHMS[algo].angular_velocity
+    commands = commands_of(config, angular_velocity)
     # A resumed run must not replay the same episodes: the simulators' seed follows the progress.
     sims = make_training_sims(config, noise, seed=seed * 7919 + len(log), conditions=conditions)
     observations = [sim.reset() for sim in sims]
     update_credit = 0.0
     next_checkpoint = next_multiple(len(log), CHECKPOINT_EVERY_EPISODES)
-    validation_sims = make_validation_sims(noise) if config.validate_every > 0 else None
+    validation_sims = make_validation_sims(noise, config.finish) if config.validate_every > 0 else None
     next_validation = next_multiple(len(log), config.validate_every) if validation_sims else None
     bar = tqdm(total=config.episodes, initial=min(len(log), config.episodes), unit="ep",
                disable=not progress, file=sys.stderr, dynamic_ncols=True)
     run.start_clocks()
     while len(log) < config.episodes:
-        transitions = collect_transitions(run, sims, observations, angular_velocity)
+        transitions = collect_transitions(run, sims, observations, commands)
         if agent.learning(len(log)):
             update_credit += config.gradient_steps_per_transition * transitions
             update_credit = take_gradient_steps(agent, update_credit)
         show_progress(bar, run)
         if validation_sims and len(log) >= next_validation and agent.learning(len(log)):
-            run.selection.consider(agent.policy, len(log), validate(agent, angular_velocity, validation_sims))
+            consider_validation(run, angular_velocity, validation_sims)
             next_validation += config.validate_every
             if run.selection.stale(config.validation_patience, config.early_stop_min_score):
                 break
@@ -217,6 +240,6 @@ def train(algo: str, *, preset: str = "fast", noise: bool = False, episodes: int
     bar.close()
     history = (run.selection.record or {}).get("history", [])
     if validation_sims and not (history and history[-1][0] == len(log)):
-        run.selection.consider(agent.policy, len(log), validate(agent, angular_velocity, validation_sims))
+        consider_validation(run, angular_velocity, validation_sims)
     save_run(run)
     return read_checkpoint(run.out / "checkpoint.pt")

@@ -39,8 +39,9 @@ VALIDATION_SEED = 20_260_000
 VALIDATION_MAX_STEPS = 1500
 
 
-def make_validation_sims(noise: bool) -> list[BatchSim]:
-    """One BatchSim (auto-reset off) per validation group; `noise` is the run's track noise."""
+def make_validation_sims(noise: bool, finish: str = "seen") -> list[BatchSim]:
+    """One BatchSim (auto-reset off) per validation group; `noise` is the run's track noise, `finish`
+    its finish rule (racing: "line", offline/learning/racing.py)."""
     rng = np.random.default_rng(VALIDATION_SEED)
     sims = []
     for _, tracks, camera, noise_per_unit, dropout, width, track_noise, world in VALIDATION_GROUPS:
@@ -52,7 +53,8 @@ def make_validation_sims(noise: bool) -> list[BatchSim]:
         model = replace(camera_model(camera), noise_per_unit=noise_per_unit, dropout=dropout)
         sims.append(BatchSim(VALIDATION_ROBOTS, tracks=specs, starts=["L", "C", "R"],
                              track_noise=noise if track_noise is None else track_noise, camera=model,
-                             width=width, max_steps=VALIDATION_MAX_STEPS, autoreset=False, conditions=world))
+                             width=width, max_steps=VALIDATION_MAX_STEPS, autoreset=False, conditions=world,
+                             finish=finish))
     return sims
 
 

@@ -40,6 +40,18 @@ class TrainingSettings:
     reward_scale: float = 1.0  # keeps Q values ~O(10) with the fast preset's 0.1
     centre_penalty: float = 0.0
     bootstrap_on_finish: bool = False  # seeing the finish ends the episode but is not a terminal state
+    # Racing (the race preset, docs/training.md). action "race": the TD3 action is (steering, speed),
+    # contract.race_speeds; "steer": steering at the constant speed. finish: the training simulators'
+    # finish rule, "seen" or "line" (offline/world/rules.py). reward "race": the paper's learning reward
+    # above plus progress_weight * the centre-line arc length gained in the step (units; privileged, as
+    # the deviation) - smoothness_penalty * |a - a_prev| (summed over the action's columns) -
+    # failure_penalty on a crash or a loss; "paper": the paper's learning reward alone.
+    action: str = "steer"
+    finish: str = "seen"
+    reward: str = "paper"
+    progress_weight: float = 1.0
+    smoothness_penalty: float = 0.0
+    failure_penalty: float = 0.0
     gradient_steps_per_transition: float = 10.0  # gradient steps per collected environment transition
     # Every this many episodes the greedy policy drives the validation tracks (offline/learning/validation.py
     # VALIDATION_GROUPS); the exported policy is the one with the best finish rate so far. 0: the last.
@@ -136,7 +148,7 @@ class Agent(abc.ABC):
     """
 
     state_names: tuple[str, ...]  # the networks and optimisers saved for resuming
-    action_shape: tuple[int, ...]  # one action in the replay buffer: () an index, (1,) a number
+    action_shape: tuple[int, ...]  # one action in the replay buffer: () an index, (1,) a number, (2,) a pair
     action_dtype: type
 
     def __init__(self, config: TrainingSettings, seed: int = 0):
@@ -165,9 +177,8 @@ class Agent(abc.ABC):
     def update(self) -> dict[str, float]:
         """One gradient step; returns its losses and values for logging."""
 
-    @staticmethod
     @abc.abstractmethod
-    def mirror_actions(actions: torch.Tensor) -> torch.Tensor:
+    def mirror_actions(self, actions: torch.Tensor) -> torch.Tensor:
         """The actions of the mirrored track (a batch as the replay buffer samples it)."""
 
     def observe(self, obs, actions, rewards, next_obs, terminals) -> None:
@@ -184,8 +195,8 @@ class Agent(abc.ABC):
             for key in ("obs", "next_obs"):
                 batch[key] = torch.where(flip.unsqueeze(1), mirror_obs(batch[key]), batch[key])
             actions = batch["actions"]
-            batch["actions"] = torch.where(flip.view(-1, *self.action_shape), self.mirror_actions(actions),
-                                           actions)
+            flip = flip.view(-1, *(1,) * len(self.action_shape))  # one flag per sample, any action width
+            batch["actions"] = torch.where(flip, self.mirror_actions(actions), actions)
         return batch
 
     def state_dict(self) -> dict:
