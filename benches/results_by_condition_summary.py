@@ -80,8 +80,9 @@ def sil_row(r: dict) -> dict[str, dict]:
 def sil_table(files: dict, paper_names: dict, paper_real: dict) -> list[str]:
     rows = ["| policy | world | conditions | runs | left / straight / right / total Finish % (SIL) | "
             "AVG Distance % total (log) | simulator, same episodes: total Finish % | gap, points "
-            "(per track, total) | speed-up (virtual / wall), load | paper, real robot at 0.5 speed: "
-            "Finish % left / straight / right / total |", "|---|---|---|---|---|---|---|---|---|---|"]
+            "(per track, total) | speed-up (virtual / wall), load | hand-over timeouts (runs with one) | "
+            "paper, real robot at 0.5 speed: Finish % left / straight / right / total |",
+            "|---|---|---|---|---|---|---|---|---|---|---|"]
     names = [k for k in files if k.startswith("sil-")]
     for policy in ordered({k.split("-")[1] for k in names}):
         for world in ("fast", "mujoco"):
@@ -97,10 +98,13 @@ def sil_table(files: dict, paper_names: dict, paper_real: dict) -> list[str]:
                 paper = paper_real.get(paper_names.get(policy, ""))
                 paper_cell = " / ".join(f"{v:.1f}" for v in paper[0]) if paper else ""
                 load = r["generated"]["load_average_start"][0]
+                detail = r.get("runs_detail", [])
+                timeouts = (f"{sum(x['handover_timeouts'] for x in detail)} "
+                            f"({sum(x['handover_timeouts'] > 0 for x in detail)})")
                 rows.append(f"| {policy} | {world} | {cond} | {total.get('runs', '-')} | {sil} | "
                             f"{pct(total.get('sil_avg_distance_pct_log'))} | "
                             f"{pct(total.get('sim_finish_pct'))} | "
-                            f"{gaps} | {r.get('speedup')}x, {load:.1f} | {paper_cell} |")
+                            f"{gaps} | {r.get('speedup')}x, {load:.1f} | {timeouts} | {paper_cell} |")
     return rows
 
 
