@@ -2,9 +2,10 @@
 
     python benches/bench_sil_bright_glare.py
 
-The three protocol runs that crashed under `bright` in docs/results/conditions/sil-td3-bright-fast.json
-(left from C and from L with seed 0, right from R with seed 1; run i of `racer sil --runs N --noise`
-has track-noise and conditions seed i), again under bright, bright without glare and bright at the
+The five protocol runs that crashed under `bright` in docs/results/conditions/sil-td3-bright-fast.json
+made with 3 runs per track and start (left from L, C and R with seed 0, right from R with seeds 0 and
+1; run i of `racer sil --runs N --noise` has track-noise and conditions seed i), alone, under bright,
+bright without glare and bright at the
 lab's light (light 1, which also weakens the glare, whose strength follows the signal). Each run's
 other draws are the same (a fixed range still takes its number from the generator). Prints each run.
 The variants are registered for this process only; they are not conditions of the project.
@@ -23,7 +24,7 @@ VARIANTS = {
     "bright, no glare": dataclasses.replace(named.BRIGHT, name="bright-no-glare", glare=(0.0, 0.0)),
     "bright at the lab's light": dataclasses.replace(named.BRIGHT, name="bright-lab-light", light=(1.0, 1.0)),
 }
-RUNS = (("left", "C", 0), ("right", "R", 1), ("left", "L", 0))
+RUNS = (("left", "L", 0), ("left", "C", 0), ("left", "R", 0), ("right", "R", 0), ("right", "R", 1))
 
 
 def main() -> None:
