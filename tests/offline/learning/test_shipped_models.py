@@ -46,3 +46,22 @@ def test_shipped_model_finishes_a_short_evaluation(name):
     episodes = sum(g["episodes"] for g in groups.values())
     assert episodes == 2 * len(SHORT_TRACKS) * 3
     assert finished == episodes, {k: g["finishes_per_start"] for k, g in groups.items()}
+
+
+def test_the_shipped_racing_model_sets_its_speed_and_laps_a_straight_to_the_finish_line():
+    from offline.world.sim import BatchSim
+
+    policy = load_policy(shipped("td3_race.onnx"))
+    contract = policy.contract
+    assert contract.learned_speed and contract.contract_version == 2
+    meta = contract.metadata
+    assert meta["training_preset"] == "race" and meta["training_conditions"] == "random"
+    sim = BatchSim(3, tracks=["0"], starts=["L", "C", "R"], finish="line", autoreset=False, seed=0)
+    obs = sim.reset(seed=0)
+    for _ in range(400):
+        w, v = contract.speeds(policy.outputs(obs))
+        assert np.all((v >= 0.0) & (v <= C.RACE_MAX_SPEED_UNITS_S)) and np.all(np.abs(w) <= 0.8)
+        obs, _, _, _, info = sim.step(w, v)
+    assert not np.isnan(info["lap_time_s"]).any()  # every start crossed the line
+    speed_units_s = info["distance_units"] / info["lap_time_s"]
+    assert np.all(speed_units_s > C.LINEAR_SPEED_UNITS_S)  # faster than the paper's constant speed
