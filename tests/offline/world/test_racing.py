@@ -16,9 +16,13 @@ from onboard import contract as C
 from onboard.errors import ConfigError
 
 
-def run_straight(v_units_s: float, finish: str, track: str = "0", conditions: str = "ideal", steps: int = 400):
+def run_straight(
+    v_units_s: float, finish: str, track: str = "0", conditions: str = "ideal", steps: int = 400
+):
     """One robot from the centre start straight down `track` at v; every step's info."""
-    sim = BatchSim(1, tracks=[track], starts="C", seed=0, autoreset=False, finish=finish, conditions=conditions)
+    sim = BatchSim(
+        1, tracks=[track], starts="C", seed=0, autoreset=False, finish=finish, conditions=conditions
+    )
     sim.reset(seed=0)
     infos = []
     for _ in range(steps):
@@ -38,7 +42,9 @@ def test_a_straight_lap_takes_its_length_over_the_speed_and_finishes_once(v_unit
     assert infos[step - 1]["lap_time_s"][0] == pytest.approx(length / v_units_s, rel=1e-9)
     assert infos[step - 1]["distance_units"][0] == pytest.approx(length, rel=1e-9)
     gained = np.array([i["progress_units"][0] for i in infos[:step]])  # along the centre line, to its end
-    assert gained[:-1] == pytest.approx(v_units_s * STEP_S) and gained.sum() == pytest.approx(length, abs=1e-9)
+    assert gained[:-1] == pytest.approx(v_units_s * STEP_S) and gained.sum() == pytest.approx(
+        length, abs=1e-9
+    )
     assert np.isnan(infos[step - 2]["lap_time_s"][0])
     assert not any(i["crashed"][0] or i["lost"][0] for i in infos)
 
@@ -56,8 +62,9 @@ def test_the_speed_goes_through_the_limiter_under_lab():
     _, infos = run_straight(v_target, "line", track="0x40", conditions="lab", steps=8)
     last, expected = 0.0, 0.0
     for info in infos:  # the robot moves at the mean of the limited command of the step and the last
-        v, _ = limit_acceleration((np.array([last]), np.zeros(1)), (np.array([v_target * C.UNIT_LENGTH_M]),
-                                                                      np.zeros(1)), STEP_S)
+        v, _ = limit_acceleration(
+            (np.array([last]), np.zeros(1)), (np.array([v_target * C.UNIT_LENGTH_M]), np.zeros(1)), STEP_S
+        )
         expected += 0.5 * (last + v[0]) / C.UNIT_LENGTH_M * STEP_S
         last = v[0]
         assert info["distance_units"][0] == pytest.approx(expected, rel=1e-9)
@@ -81,8 +88,12 @@ def test_the_constant_speed_given_explicitly_drives_exactly_as_none(conditions):
 
 def test_a_crossing_counts_forward_within_the_line_and_once_armed():
     line = finish_line(build_track("0"))
-    args = dict(point=line.point[None], forward=line.forward[None], half_length=np.array([line.half_length]),
-                armed_s=np.array([line.armed_s]))
+    args = dict(
+        point=line.point[None],
+        forward=line.forward[None],
+        half_length=np.array([line.half_length]),
+        armed_s=np.array([line.armed_s]),
+    )
     x = line.point[0]
 
     def crossing(x0, x1, y=0.0, s=None):
