@@ -15,6 +15,11 @@ def finish_after_3(k):
     return "ahead" if k < 3 else "finish"
 
 
+def finish_after_8(k):
+    """Long enough for the base's odometry to show motion through its acceleration limiter."""
+    return "ahead" if k < 8 else "finish"
+
+
 def lose_pair_after_3(k):
     return "pair" if k < 3 else "none"
 
@@ -25,7 +30,7 @@ def logs(tmp_path, scenes, detector, emulator, driver):
     finished runs, which see the last pairs before the finish marker. The scripted frames never let a
     pair go behind the robot: no pair is passed (progress 0) unless the run finished."""
     runs = [
-        ({"run.track": "straight", "run.start": "C"}, finish_after_3, 30),  # finished: 100 %
+        ({"run.track": "straight", "run.start": "C"}, finish_after_8, 30),  # finished: 100 %
         ({"run.track": "straight", "run.start": "C"}, lose_pair_after_3, 30),  # no_pair, pair 3 ahead
         ({"run.track": "straight", "run.start": "L"}, lambda k: "pair", 5),  # max_cycles, pair 3 ahead
         ({"run.track": "left", "run.start": "C", "run.pairs": None}, lose_pair_after_3, 30),  # via label
