@@ -62,4 +62,7 @@ def test_racer_export_of_a_directory_without_a_checkpoint_takes_its_policy(tmp_p
     shutil.copy(shipped, tmp_path / "td3" / "policy.pt")
     out = tmp_path / "td3.onnx"
     assert racer(["export", str(tmp_path / "td3"), "--out", str(out)]) == 0
-    assert load_policy(out).contract.metadata["training_seed"] == "2"
+    exported = load_policy(out).contract.metadata
+    ships = load_policy(shipped.parents[1] / "td3.onnx").contract.metadata
+    for key in ("training_seed", "software_version"):
+        assert exported[key] == ships[key]
