@@ -64,5 +64,5 @@ def test_racer_export_of_a_directory_without_a_checkpoint_takes_its_policy(tmp_p
     assert racer(["export", str(tmp_path / "td3"), "--out", str(out)]) == 0
     exported = load_policy(out).contract.metadata
     ships = load_policy(shipped.parents[1] / "td3.onnx").contract.metadata
-    for key in ("training_seed", "software_version"):
+    for key in ("training_seed", "training_conditions", "training_episodes"):
         assert exported[key] == ships[key]
