@@ -191,12 +191,14 @@ def race_in_sil(job: Job) -> tuple[tuple, float, str]:
     logs = Path(job.argv[job.argv.index("--out") + 1])
     step1 = logs / "step1.json"
     done = json.loads(step1.read_text()) if step1.is_file() else {}
-    if done.get("argv") != job.argv or not (logs / "sil-summary.json").is_file():
+    digest = sha256(job.argv[1])  # the policy file: the same command on a replaced file runs again
+    same = (done.get("argv"), done.get("policy_sha256")) == (job.argv, digest)
+    if not same or not (logs / "sil-summary.json").is_file():
         shutil.rmtree(logs, ignore_errors=True)  # the run's own field logs only (racer sil adds to --out)
         load0, t0 = os.getloadavg(), time.perf_counter()
         stdout = racer(job, [a for a in job.argv if a != "--compare-sim"])
-        done = {"argv": job.argv, "wall_s": time.perf_counter() - t0, "load_average_start": load0,
-                "stdout": stdout}
+        done = {"argv": job.argv, "policy_sha256": digest, "wall_s": time.perf_counter() - t0,
+                "load_average_start": load0, "stdout": stdout}
         step1.write_text(json.dumps(done) + "\n")
     t0 = time.perf_counter()
     second = [sys.executable, __file__, "--compare-in", str(logs), "--argv", json.dumps(job.argv)]
