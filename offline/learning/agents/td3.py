@@ -14,7 +14,7 @@ Optional CAPS regularisation (Mysore et al. 2021) adds to the actor loss a tempo
 from __future__ import annotations
 
 import copy
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import torch
@@ -50,32 +50,28 @@ class TD3Config(TrainingSettings):
     grad_clip_norm: float = 0.0  # 0: no clipping
 
 
+FAST = TD3Config(
+    **FAST_RUN_SETTINGS,
+    actor_lr=3e-4,
+    critic_lr=1e-3,
+    batch_size=512,
+    exploration_noise=0.2,
+    gradient_steps_per_transition=0.125,
+    warmup_episodes=200,
+    validation_patience=4,
+    caps_temporal=0.5,
+    caps_spatial=0.5,
+)
 PRESETS: dict[str, TD3Config] = {
     "paper": TD3Config(),
-    "fast": TD3Config(
-        **FAST_RUN_SETTINGS,
-        actor_lr=3e-4,
-        critic_lr=1e-3,
-        batch_size=512,
-        exploration_noise=0.2,
-        gradient_steps_per_transition=0.125,
-        warmup_episodes=200,
-        validation_patience=4,
-        caps_temporal=0.5,
-        caps_spatial=0.5,
-    ),
-    # Racing (issue 16): steering and speed, to the finish line, rewarded for progress along the track
+    "fast": FAST,
+    # Racing: steering and speed, to the finish line, rewarded for progress along the track
     # (common.py TrainingSettings); trained under `--conditions random` (docs/training.md).
-    "race": TD3Config(
-        **{**FAST_RUN_SETTINGS, "validate_every": 250},
-        actor_lr=3e-4,
-        critic_lr=1e-3,
-        batch_size=512,
-        exploration_noise=0.2,
+    "race": replace(
+        FAST,
+        validate_every=250,
         gradient_steps_per_transition=0.25,
-        warmup_episodes=200,
-        caps_temporal=0.5,
-        caps_spatial=0.5,
+        validation_patience=0,
         action="race",
         finish="line",
         reward="race",
