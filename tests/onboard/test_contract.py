@@ -1,7 +1,14 @@
 """The policy-file contract: version 1 files as they always were; version 2 racing files set the speed."""
 
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parent / "daemon"))  # for daemon_rig
+
+from daemon_rig import write_racing_policy  # noqa: E402
 
 from onboard import contract as C
 from onboard.control.policy import Policy
@@ -50,29 +57,8 @@ def test_steering_policies_keep_their_constant_speed():
     np.testing.assert_allclose(v, [C.LINEAR_SPEED_UNITS_S] * 2)
 
 
-def _racing_file(path, bias):
-    import onnx
-    from onnx import TensorProto, helper, numpy_helper
-
-    obs = helper.make_tensor_value_info(C.INPUT_NAME, TensorProto.FLOAT, ["batch", C.OBS_SIZE])
-    action = helper.make_tensor_value_info("action", TensorProto.FLOAT, ["batch", 2])
-    weights = numpy_helper.from_array(np.zeros((C.OBS_SIZE, 2), np.float32), "w")
-    offset = numpy_helper.from_array(np.asarray(bias, np.float32), "b")
-    nodes = [
-        helper.make_node("MatMul", [C.INPUT_NAME, "w"], ["xw"]),
-        helper.make_node("Add", ["xw", "b"], ["action"]),
-    ]
-    graph = helper.make_graph(nodes, "racing", [obs], [action], [weights, offset])
-    model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)])
-    model.ir_version = 9
-    for key, value in C.encode_contract(RACING).items():
-        model.metadata_props.append(onnx.StringStringEntryProto(key=key, value=value))
-    onnx.save(model, str(path))
-    return path
-
-
 def test_onnxruntime_runs_a_racing_file_into_steering_and_speed(tmp_path):
-    policy = Policy(_racing_file(tmp_path / "race.onnx", [0.5, 0.0]))
+    policy = Policy(write_racing_policy(tmp_path / "race.onnx", [0.5, 0.0]))
     w, v = policy.command(np.zeros((3, C.OBS_SIZE), np.float32))
     np.testing.assert_allclose(w, [0.4] * 3, rtol=1e-6)
     np.testing.assert_allclose(v * C.UNIT_LENGTH_M, [0.35] * 3, rtol=1e-6)
