@@ -22,8 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
-from offline.learning.evaluate import STARTS, Episode, EvaluationSetting
-from offline.learning.race_suite import run_race_batch
+from offline.learning.evaluate import STARTS, Episode, EvaluationSetting, run_batch
+from offline.learning.race_suite import RACE_FINISH
 from offline.learning.training_tracks import random_chain_specs, random_track_specs
 from offline.world.track import parse_spec
 from onboard.control.pursuit import RaceProfile, pursuit_race_command
@@ -84,9 +84,9 @@ def tune(conditions: str, track_count: int, runs: int, max_steps: int, grid: dic
                  for _ in range(runs)]
     episodes = per_point * len(points)
     t0 = time.perf_counter()
-    rows = run_race_batch(GridPolicy(points, len(per_point)), episodes, noise=True,
-                          condition=EvaluationSetting(), seed=TUNING_SEED, max_steps=max_steps,
-                          desc="pursuit-race grid", conditions=conditions)
+    rows = run_batch(GridPolicy(points, len(per_point)), episodes, noise=True,
+                     condition=EvaluationSetting(), seed=TUNING_SEED, max_steps=max_steps,
+                     desc="pursuit-race grid", conditions=conditions, finish=RACE_FINISH)
     seconds = time.perf_counter() - t0
     finished = np.array([r["finished"] for r in rows]).reshape(len(points), len(per_point))
     laps = np.array([r["lap_time_s"] for r in rows]).reshape(len(points), len(per_point))

@@ -119,57 +119,64 @@ def turn_direction(spec: str) -> str:
 
 
 def run_batch(policy, episodes: list[Episode], *, noise: bool, condition: EvaluationSetting, seed: int,
-              max_steps: int, desc: str = "", conditions: str = "ideal",
-              speed_scale: float = 1.0) -> list[dict]:
+              max_steps: int, desc: str = "", conditions: str = "ideal", speed_scale: float = 1.0,
+              finish: str = "seen") -> list[dict]:
     """Run all episodes at once under the named world conditions (offline/world/conditions.py) with v
-    and w x speed_scale; one dict per episode with its outcome and per-step sums."""
+    and w x speed_scale; one dict per episode with its outcome and per-step sums. Under the finish rule
+    "line" (the race suite) each robot drives at the speed its policy commands (``command``) to the
+    finish line, and each dict also holds its lap time (s, NaN unless finished), the distance driven to
+    the line (units) and the sum of |v_t - v_(t-1)|."""
     from tqdm import tqdm
 
     from offline.world.sim import BatchSim
 
-    n = len(episodes)
+    n, race = len(episodes), finish == "line"
     sim = BatchSim(
         n, tracks=[e.spec for e in episodes], starts=[e.start for e in episodes], track_noise=noise,
         camera=camera_for(condition), width=condition.width, max_steps=max_steps, seed=seed,
-        autoreset=False, conditions=conditions, speed_scale=speed_scale,
+        autoreset=False, conditions=conditions, speed_scale=speed_scale, finish=finish,
     )
     obs = sim.reset(seed=seed)
     has_pair, theta = sim.observed_pair()
-    done = np.zeros(n, dtype=bool)
-    finished = np.zeros(n, dtype=bool)
-    progress = np.zeros(n)
+    done, finished = np.zeros(n, dtype=bool), np.zeros(n, dtype=bool)
+    sums = {key: np.zeros(n) for key in ("abs_dw", "abs_dv", "deviation")}
+    kept = {key: np.zeros(n) for key in ("progress", "lap_time_s", "distance_units")}  # at an episode's end
     steps = np.zeros(n, dtype=np.int64)
-    abs_dw = np.zeros(n)
-    deviation = np.zeros(n)
-    prev_w = np.zeros(n)
+    prev_w, prev_v = np.zeros(n), np.zeros(n)
     with tqdm(total=n, desc=desc, unit="ep", file=sys.stderr, leave=False) as bar:
         for t in range(max_steps):
-            w = policy.act(obs, theta, has_pair)
-            w = np.where(done, 0.0, w)
-            obs, _, terminated, truncated, info = sim.step(w)
+            w, v = policy.command(obs, theta, has_pair) if race else (policy.act(obs, theta, has_pair), None)
+            w, v = np.where(done, 0.0, w), (None if v is None else np.where(done, 0.0, v))
+            obs, _, terminated, truncated, info = sim.step(w, v)
             active = ~done
             if t > 0:
-                abs_dw += np.where(active, np.abs(w - prev_w), 0.0)
-            deviation += np.where(active, np.abs(info["deviation"]), 0.0)
+                sums["abs_dw"] += np.where(active, np.abs(w - prev_w), 0.0)
+                if race:
+                    sums["abs_dv"] += np.where(active, np.abs(v - prev_v), 0.0)
+            sums["deviation"] += np.where(active, np.abs(info["deviation"]), 0.0)
             steps += active
-            prev_w = w
+            prev_w, prev_v = w, v
             ended = active & (terminated | truncated)
             finished |= ended & info["finished"]
-            progress = np.where(ended, np.where(info["finished"], 1.0, info["progress"]), progress)
+            ends = {**info, "progress": np.where(info["finished"], 1.0, info["progress"])}
+            kept = {key: np.where(ended, ends[key], value) for key, value in kept.items()}
             done |= ended
             theta, has_pair = info["theta"], info["has_pair"]
             bar.update(int(ended.sum()))
             if done.all():
                 break
-    progress = np.where(done, progress, info["progress"])  # never ended within max_steps
-    return [
-        {
-            **e.labels, "spec": e.spec, "start": e.start, "finished": bool(finished[i]),
-            "progress": float(progress[i]), "steps": int(steps[i]),
-            "sum_abs_dw": float(abs_dw[i]), "sum_deviation": float(deviation[i]),
-        }
-        for i, e in enumerate(episodes)
-    ]
+    kept = {key: np.where(done, value, info[key]) for key, value in kept.items()}  # never ended in time
+    rows = []
+    for i, e in enumerate(episodes):
+        row = {**e.labels, "spec": e.spec, "start": e.start, "finished": bool(finished[i]),
+               "progress": float(kept["progress"][i]), "steps": int(steps[i]),
+               "sum_abs_dw": float(sums["abs_dw"][i]), "sum_deviation": float(sums["deviation"][i])}
+        if race:
+            row |= {"lap_time_s": float(kept["lap_time_s"][i]) if finished[i] else float("nan"),
+                    "distance_units": float(kept["distance_units"][i]),
+                    "sum_abs_dv": float(sums["abs_dv"][i])}
+        rows.append(row)
+    return rows
 
 
 def camera_for(condition: EvaluationSetting):

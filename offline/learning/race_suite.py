@@ -16,18 +16,16 @@ step, m/s), deviation and mean steps, with the finishes per start.
 
 from __future__ import annotations
 
-import sys
-
 import numpy as np
 
 from offline.learning.evaluate import (
     STARTS,
     Episode,
     EvaluationSetting,
-    camera_for,
     finishes_per_start,
     group_by,
     hairpin_specs,
+    run_batch,
     segment_specs,
     summarise,
     tight_specs,
@@ -54,59 +52,6 @@ def race_episodes(groups, runs: int) -> list[Episode]:
             for _ in range(runs * factor)]
 
 
-def run_race_batch(policy, episodes: list[Episode], *, noise: bool, condition: EvaluationSetting, seed: int,
-                   max_steps: int, desc: str = "", conditions: str = "ideal",
-                   speed_scale: float = 1.0) -> list[dict]:
-    """All episodes at once, each robot at the speed its policy commands, to the finish line; one dict per
-    episode with its outcome, lap time (s, NaN unless finished), distance (units) and per-step sums."""
-    from tqdm import tqdm
-
-    from offline.world.sim import BatchSim
-
-    n = len(episodes)
-    sim = BatchSim(
-        n, tracks=[e.spec for e in episodes], starts=[e.start for e in episodes], track_noise=noise,
-        camera=camera_for(condition), width=condition.width, max_steps=max_steps, seed=seed,
-        autoreset=False, conditions=conditions, speed_scale=speed_scale, finish=RACE_FINISH,
-    )
-    obs = sim.reset(seed=seed)
-    has_pair, theta = sim.observed_pair()
-    done, finished = np.zeros(n, dtype=bool), np.zeros(n, dtype=bool)
-    sums = {key: np.zeros(n) for key in ("abs_dw", "abs_dv", "deviation", "progress", "lap", "distance")}
-    steps = np.zeros(n, dtype=np.int64)
-    prev_w, prev_v = np.zeros(n), np.zeros(n)
-    with tqdm(total=n, desc=desc, unit="ep", file=sys.stderr, leave=False) as bar:
-        for t in range(max_steps):
-            w, v = policy.command(obs, theta, has_pair)
-            w, v = np.where(done, 0.0, w), np.where(done, 0.0, v)
-            obs, _, terminated, truncated, info = sim.step(w, v)
-            active = ~done
-            if t > 0:
-                sums["abs_dw"] += np.where(active, np.abs(w - prev_w), 0.0)
-                sums["abs_dv"] += np.where(active, np.abs(v - prev_v), 0.0)
-            sums["deviation"] += np.where(active, np.abs(info["deviation"]), 0.0)
-            steps += active
-            prev_w, prev_v = w, v
-            ended = active & (terminated | truncated)
-            finished |= ended & info["finished"]
-            for key, value in (("progress", np.where(info["finished"], 1.0, info["progress"])),
-                               ("lap", info["lap_time_s"]), ("distance", info["distance_units"])):
-                sums[key] = np.where(active, value, sums[key])  # kept from a robot's last step
-            done |= ended
-            theta, has_pair = info["theta"], info["has_pair"]
-            bar.update(int(ended.sum()))
-            if done.all():
-                break
-    return [
-        {**e.labels, "spec": e.spec, "start": e.start, "finished": bool(finished[i]),
-         "progress": float(sums["progress"][i]), "steps": int(steps[i]),
-         "lap_time_s": float(sums["lap"][i]) if finished[i] else float("nan"),
-         "distance_units": float(sums["distance"][i]), "sum_abs_dw": float(sums["abs_dw"][i]),
-         "sum_abs_dv": float(sums["abs_dv"][i]), "sum_deviation": float(sums["deviation"][i])}
-        for i, e in enumerate(episodes)
-    ]
-
-
 def summarise_race(rows: list[dict]) -> dict:
     """summarise's fields, the finishes per start, and lap_time_s, avg_speed_m_s (None without a finished
     run) and speed_jitter_m_s."""
@@ -126,9 +71,9 @@ def summarise_race(rows: list[dict]) -> dict:
 def race_groups(batches, label: str, noise: bool, condition: EvaluationSetting, runs: int) -> dict[str, dict]:
     """The race suite's groups (evaluate.py's suite interface): one batch of every RACE_GROUPS episode."""
     groups = RACE_GROUPS
-    rows = run_race_batch(batches.policy, race_episodes(groups, runs), noise=noise, condition=condition,
-                          seed=batches.next_seed(), max_steps=batches.max_steps, desc=f"race, {label}",
-                          conditions=batches.conditions, speed_scale=batches.speed_scale)
+    rows = run_batch(batches.policy, race_episodes(groups, runs), noise=noise, condition=condition,
+                     seed=batches.next_seed(), max_steps=batches.max_steps, desc=f"race, {label}",
+                     conditions=batches.conditions, speed_scale=batches.speed_scale, finish=RACE_FINISH)
     by_group = group_by(rows, "group")
     return {f"{label}, {name}": summarise_race(by_group[(name,)]) for name, *_ in groups}
 

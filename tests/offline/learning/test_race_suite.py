@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from offline.learning import race_suite
-from offline.learning.evaluate import Batches, EvaluationSetting, markdown
+from offline.learning.evaluate import Batches, EvaluationSetting, markdown, run_batch
 from offline.learning.race_suite import race_groups
 from offline.world.sim import BatchSim
 from offline.world.track import build_track
@@ -45,8 +45,8 @@ def test_the_centre_start_laps_the_straight_in_exactly_length_over_speed():
     x0, y0, yaw = track.start_pose("C")
     to_line = float(np.dot(np.asarray(track.finish_xy) - (x0, y0), (np.cos(yaw), np.sin(yaw))))
     (centre,) = [e for e in race_suite.race_episodes((("straight", (STRAIGHT,), 1),), 1) if e.start == "C"]
-    (row,) = race_suite.run_race_batch(load_policy("pursuit"), [centre], noise=False,
-                                       condition=EvaluationSetting(), seed=0, max_steps=400)
+    (row,) = run_batch(load_policy("pursuit"), [centre], noise=False, condition=EvaluationSetting(), seed=0,
+                       max_steps=400, finish=race_suite.RACE_FINISH)
     assert row["start"] == "C" and row["finished"]
     assert row["lap_time_s"] == pytest.approx(to_line / C.LINEAR_SPEED_UNITS_S)
     assert row["distance_units"] == pytest.approx(to_line)
