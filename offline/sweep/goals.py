@@ -17,7 +17,7 @@ MET, MISSED, NOT_EVALUATED = "met", "missed", "not evaluated"
 TD3_SEGMENTS_PCT, TD3_OVAL_PCT, DQN_SEGMENTS_PCT = 98.0, 95.0, 90.0
 NOISE_LABELS = ("no-noise track", "noise track")
 DEFAULT_BASELINE = Path(__file__).resolve().parents[2] / "docs" / "results" / "pursuit.json"
-COMPARED_SETTINGS = ("runs", "seed", "condition", "max_steps")  # what must match the baseline's
+COMPARED_SETTINGS = ("runs", "seed", "condition", "max_steps", "conditions")  # what must match the baseline's
 
 
 def task_scores(evaluation: dict) -> dict[str, float]:

@@ -104,7 +104,7 @@ def _train_export_evaluate(spec: dict, tmp: Path) -> tuple[dict, dict]:
     policy = export_checkpoint(tmp / "train" / "checkpoint.pt", tmp / "policy.onnx")
     evaluation = evaluate(str(policy), suites=ev["suites"], tracks=ev["tracks"], noise=ev["noise"],
                           condition=condition_of(ev), runs=ev["runs"], seed=ev["seed"],
-                          max_steps=ev["max_steps"])
+                          max_steps=ev["max_steps"], conditions=ev.get("conditions", "ideal"))
     evaluation["policy"] = "policy.onnx"
     training = {k: checkpoint[k] for k in ("algo", "preset", "noise", "seed", "episodes", "total_env_steps",
                                           "wall_time_s", "cpu_time_s", "software_version")}

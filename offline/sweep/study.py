@@ -9,6 +9,8 @@
     [evaluate]         # options of `racer evaluate`, the same for every trial
     suites = ["segments"]
 
+[evaluate] takes the options of `racer evaluate` (suites, tracks, noise, camera, detection_noise,
+dropout, width, runs, seed, max_steps, conditions: the world conditions evaluated under, default ideal).
 Training options: algo, preset, noise, episodes, seed, select ("validation" or "last", as `racer train
 --select`), conditions (the world conditions trained under, as `racer train --conditions`); any other
 key is a field of the preset's hyperparameter dataclass (offline/learning/agents/),
@@ -231,11 +233,15 @@ def check_evaluate(section: dict) -> dict:
     from offline.learning.evaluate import NOISE_SETTINGS, camera_for, suite_names
     from offline.world.track import parse_spec
 
-    unknown = sorted(set(section) - set(EVALUATE_DEFAULTS))
+    unknown = sorted(set(section) - set(EVALUATE_DEFAULTS) - {"conditions"})
     if unknown:
         raise ConfigError(f"[evaluate] {unknown[0]}: unknown option (expected one of "
-                          f"{', '.join(EVALUATE_DEFAULTS)})")
+                          f"{', '.join(EVALUATE_DEFAULTS)}, conditions)")
     ev = {**EVALUATE_DEFAULTS, **section}
+    ev.pop("conditions", None)
+    conditions = section.get("conditions", "ideal")
+    if conditions != "ideal":  # only then part of the trial (and its id): ideal trials keep their ids
+        ev["conditions"] = _conditions({"conditions": "[evaluate]"}, conditions)
     for key in ("suites", "tracks"):
         if not isinstance(ev[key], list) or not all(isinstance(v, str) for v in ev[key]):
             raise ConfigError(f"[evaluate] {key}: expected a list of strings, got {ev[key]!r}")

@@ -76,6 +76,20 @@ def test_training_conditions_are_an_option_and_the_ideal_world_keeps_the_trials_
         study_of(SMALLEST.replace('episodes = 40', 'episodes = 40\nconditions = "foggy"')).trials()
 
 
+def test_evaluation_conditions_are_an_option_and_the_ideal_world_keeps_the_trials_ids():
+    def evaluated_under(name: str):
+        suites = 'suites = ["segments"]'
+        return study_of(SMALLEST.replace(suites, f'{suites}\nconditions = "{name}"'))
+
+    ids = [t.trial_id for t in study_of(SMALLEST).trials()]
+    ideal = evaluated_under("ideal").trials()
+    assert [t.trial_id for t in ideal] == ids and "conditions" not in ideal[0].evaluate
+    lab = evaluated_under("lab").trials()
+    assert lab[0].evaluate["conditions"] == "lab" and lab[0].trial_id != ids[0]
+    with pytest.raises(ConfigError, match=r"\[evaluate\] conditions: unknown conditions 'foggy'"):
+        evaluated_under("foggy").trials()
+
+
 def test_a_config_without_grid_or_evaluate_is_one_trial_of_every_suite():
     (trial,) = study_of('[train]\nalgo = "dqn"\n').trials()
     assert trial.train["preset"] == "fast" and trial.seed == 0
@@ -160,3 +174,17 @@ def test_the_sweep_extra_brings_ray_and_scipy_and_the_robots_extra_stays_without
     assert not {"torch", "ray", "scipy", "mujoco"} & names["onboard"]
     pins = set((root / "constraints.txt").read_text().split())
     assert {"ray==2.61.0", "scipy==1.17.1"} <= pins
+
+
+def test_a_trial_is_evaluated_under_its_evaluation_conditions():
+    from offline.sweep.runner import run_trial
+
+    config = SMALLEST.replace("episodes = 40", "episodes = 20").replace("seed = [0, 1]", "seed = [0]")
+    evaluate = 'suites = []\ntracks = ["0x5"]\nruns = 1\nnoise = "off"\nconditions = "lab"'
+    config = config.replace('suites = ["segments"]', evaluate)
+    (trial,) = study_of(config).trials()
+    outcome = run_trial(trial.spec())
+    assert "error" not in outcome, outcome.get("log")
+    evaluation = outcome["result"]["evaluation"]
+    assert evaluation["settings"]["conditions"] == "lab"
+    assert list(evaluation["suites"]) == ["track"]
