@@ -11,9 +11,10 @@ learning reward of a step, and the validation score that chooses a racing policy
   pays for speed. The progress and the deviation of the centring term are privileged: the simulator
   knows them, the policy never sees them.
 - validate_race: the greedy policy on the validation groups (validation.py VALIDATION_GROUPS) run to
-  the finish line; score = mean finish % over the groups + mean over the groups of the average speed
-  (m/s) of the finished runs. The speed (at most 0.7) only decides between policies whose finish rates
-  are within 0.7 points of each other: the finish rate first, then the speed.
+  the finish line; score = mean over the groups of finish % x (average speed of the finished runs /
+  the Kobuki's 0.7 m/s cap): 100 is every run finished at the cap. A race counts a run that does not
+  finish as no progress, so the score is the group's mean speed with a failed run at 0, as a share of
+  the cap: a policy that finishes 5 % fewer runs must be more than 5 % faster to win.
 """
 
 from __future__ import annotations
@@ -92,7 +93,7 @@ def race_episode_columns(info: dict, i: int) -> dict:
 def validate_race(agent: Agent, sims: list[BatchSim]) -> dict[str, float]:
     """Per validation group (simulators with finish "line"): finish % and the mean average speed (m/s)
     of its finished runs; "score" as the module docstring says."""
-    result, speeds = {}, []
+    result, weighted = {}, []
     for (name, *_), sim in zip(VALIDATION_GROUPS, sims, strict=True):
         obs = sim.reset(seed=VALIDATION_SEED)
         done = np.zeros(sim.num_envs, dtype=bool)
@@ -103,7 +104,6 @@ def validate_race(agent: Agent, sims: list[BatchSim]) -> dict[str, float]:
         speed = info["distance_units"][finished] / info["lap_time_s"][finished] * C.UNIT_LENGTH_M
         result[name] = round(100.0 * float(finished.mean()), 2)
         result[f"{name} m/s"] = round(float(speed.mean()) if finished.any() else 0.0, 4)
-        speeds.append(result[f"{name} m/s"])
-    finish = np.mean([result[name] for name, *_ in VALIDATION_GROUPS])
-    result["score"] = round(float(finish + np.mean(speeds)), 4)
+        weighted.append(result[name] * result[f"{name} m/s"] / C.KOBUKI_MAX_SPEED_M_S)
+    result["score"] = round(float(np.mean(weighted)), 4)
     return result

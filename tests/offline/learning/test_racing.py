@@ -92,16 +92,16 @@ class Straight:
         return np.tile([0.0, self.speed], (len(obs), 1)).astype(np.float32)
 
 
-def test_the_racing_score_is_the_finish_rate_then_the_average_speed(monkeypatch):
+def test_the_racing_score_is_the_finish_rate_weighted_by_the_speed_as_a_share_of_the_cap(monkeypatch):
     monkeypatch.setattr(racing, "VALIDATION_GROUPS", (("straight",), ("right turn",)))
     sims = [BatchSim(3, tracks=[spec], starts="C", finish="line", autoreset=False) for spec in ("0", "90")]
     result = validate_race(Straight(1.0), sims)
     assert result["straight"] == 100.0 and result["right turn"] == 0.0
     assert result["straight m/s"] == pytest.approx(C.KOBUKI_MAX_SPEED_M_S, rel=1e-3)
-    assert result["score"] == pytest.approx(50.0 + C.KOBUKI_MAX_SPEED_M_S / 2, abs=1e-3)
+    assert result["score"] == pytest.approx(50.0, abs=0.1)  # half the groups finished, at the cap
     slower = validate_race(Straight(0.0), sims)
     assert slower["straight m/s"] == pytest.approx(C.KOBUKI_MAX_SPEED_M_S / 2, rel=1e-3)
-    assert slower["score"] < result["score"]
+    assert slower["score"] == pytest.approx(25.0, abs=0.1)  # the same runs at half the cap
 
 
 def test_a_racing_run_logs_lap_times_and_exports_a_version_2_policy(race_run):
