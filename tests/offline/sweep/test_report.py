@@ -139,6 +139,46 @@ def test_the_stress_goal_compares_each_row_with_the_pursuit_baseline():
         G.NOT_EVALUATED}
 
 
+def _race_group(finish_pct: float, lap_time_s: float | None, speed_m_s: float | None) -> dict:
+    return {"finish_pct": finish_pct, "lap_time_s": lap_time_s, "avg_speed_m_s": speed_m_s}
+
+
+def test_a_racing_trial_is_held_to_the_racing_goals_against_the_racing_baseline(tmp_path, monkeypatch):
+    settings = {"noise": "on", "runs": None, "seed": 0, "max_steps": 2000, "conditions": "lab",
+                "condition": BASELINE["settings"]["condition"]}
+    baseline = {"settings": settings, "suites": {"race": {"groups": {
+        "noise track, oval CW": _race_group(100.0, 150.0, 0.69),
+        "noise track, hairpins, inner radius 6": _race_group(50.0, 50.0, 0.69),
+        "noise track, S-bends, inner radius 4": _race_group(0.0, None, None)}}}}
+    (tmp_path / "pursuit_race_lab.json").write_text(json.dumps(baseline))
+    monkeypatch.setattr(G, "RACE_BASELINES", tmp_path)
+    groups = {"noise track, oval CW": _race_group(100.0, 150.0, 0.69),
+              "noise track, hairpins, inner radius 6": _race_group(100.0, 44.0, 0.5),
+              "noise track, S-bends, inner radius 4": _race_group(50.0, 60.0, 0.4)}
+    ev = {"settings": dict(settings), "suites": {"race": {"groups": groups}}}
+
+    def goal(prefix: str) -> dict:
+        (found,) = [g for g in G.check_goals("td3", ev, BASELINE) if g["goal"].startswith(prefix)]
+        return found
+
+    # 50 % on the S-bends; the oval at the baseline's time (not longer), the hairpins 12 % faster, the
+    # S-bends finished where the baseline finished none
+    assert goal("race: finish")["status"] == G.MISSED
+    assert "S-bends, inner radius 4: 50.00" in goal("race: finish")["detail"]
+    assert goal("race, ovals")["status"] == G.MET
+    assert goal("race: lap times")["status"] == G.MET
+    groups["noise track, hairpins, inner radius 6"]["lap_time_s"] = 46.0  # only 8 % faster
+    assert goal("race: lap times")["status"] == G.MISSED
+    assert "hairpins, inner radius 6: 46.0 against 50.0 s" in goal("race: lap times")["detail"]
+    groups["noise track, oval CW"]["avg_speed_m_s"] = 0.59
+    assert goal("race, ovals")["status"] == G.MISSED
+    ev["settings"]["conditions"] = "dim"  # no racing baseline under dim
+    assert goal("race: lap times")["status"] == G.NOT_EVALUATED
+    for row in groups.values():
+        row["finish_pct"] = 98.0
+    assert goal("race: finish")["status"] == G.MET
+
+
 def test_dqn_is_held_to_90_percent_on_the_segments():
     goals = G.check_goals("dqn", evaluation((91.0, 89.0)), BASELINE)
     assert [(g["goal"], g["status"]) for g in goals] == [
