@@ -110,7 +110,7 @@ def run(args: argparse.Namespace) -> int:
 
         rows = compare_with_simulator(args.policy, results, noise=args.noise, camera=args.camera,
                                       seed=args.seed, max_cycles=args.max_cycles, conditions=args.conditions,
-                                      speed_scale=args.speed_scale)
+                                      speed_scale=args.speed_scale, finish=args.finish)
         (out / "sim-comparison.json").write_text(json.dumps(rows, indent=2) + "\n")
         print()
         print(report.text_table(*comparison_table(rows)))

@@ -1,6 +1,7 @@
 """Software in the loop against the simulator (`racer sil --compare-sim`): the same episodes run in the
 simulator's batch (offline/learning/evaluate.py: same tracks, starts, runs, camera preset and track
-noise), one row per track and the total, with both sides' Finish % and AVG Distance %.
+noise, finish rule), one row per track and the total, with both sides' Finish % and AVG Distance %, and
+under the finish rule "line" both sides' mean lap time over their finished runs.
 
 SIL's distance is given twice: from the field log (as `racer report` measures it: the marker pairs the
 robot estimates it passed) and from the true pose (pair midpoints passed, the simulator's own measure).
@@ -8,20 +9,23 @@ robot estimates it passed) and from the true pose (pair midpoints passed, the si
 
 from __future__ import annotations
 
+import math
+
 from offline.sil.session import SilResult
 from offline.tools.report import ALL
 from onboard.daemon.speeds import episode_cycles
 
 COMPARISON_HEADER = ["Track", "Runs", "SIL Finish %", "Sim Finish %", "Gap (points)",
-                     "SIL AVG Distance % (log)", "SIL AVG Distance % (true pose)", "Sim AVG Distance %"]
+                     "SIL AVG Distance % (log)", "SIL AVG Distance % (true pose)", "Sim AVG Distance %",
+                     "SIL lap s (true)", "Sim lap s"]
 
 
 def compare_with_simulator(policy: str, results: list[SilResult], *, noise: bool, camera: str, seed: int,
                            max_cycles: int | None, conditions: str = "ideal",
-                           speed_scale: float = 1.0) -> list[dict]:
+                           speed_scale: float = 1.0, finish: str = "seen") -> list[dict]:
     """The episodes of ``results`` (SIL runs, in their order) again in the simulator, with ``policy``
-    (an ONNX file or ``pursuit``), under the same named conditions and speed scale, the batch seeded
-    with ``seed``: a row per track spec, then the total."""
+    (an ONNX file or ``pursuit``), under the same named conditions, speed scale and finish rule, the
+    batch seeded with ``seed``: a row per track spec, then the total."""
     from offline.learning import evaluate
     from onboard.control.policy import load_policy
 
@@ -29,7 +33,7 @@ def compare_with_simulator(policy: str, results: list[SilResult], *, noise: bool
     sim = evaluate.run_batch(load_policy(policy), episodes, noise=noise,
                              condition=evaluate.EvaluationSetting(camera), seed=seed,
                              max_steps=max_cycles or episode_cycles(speed_scale), conditions=conditions,
-                             speed_scale=speed_scale)
+                             speed_scale=speed_scale, finish=finish)
     rows = []
     for track in [*dict.fromkeys(r.spec for r in results), ALL]:
         theirs = evaluate.summarise([r for r in sim if track == ALL or r["track"] == track])
@@ -41,8 +45,20 @@ def compare_with_simulator(policy: str, results: list[SilResult], *, noise: bool
             "sil_avg_distance_pct_log": _logged_distance_pct(ours),
             "sil_avg_distance_pct_true": _pct_of(sum(r.progress for r in ours), len(ours)),
             "sim_avg_distance_pct": round(theirs["avg_distance_pct"], 2),
+            **(_lap_times(ours, [r for r in sim if track in (ALL, r["track"])]) if finish == "line" else
+               {"sil_lap_time_s": None, "sim_lap_time_s": None}),
         })
     return rows
+
+
+def _lap_times(ours: list[SilResult], theirs: list[dict]) -> dict:
+    """Mean lap time (s) of the finished runs on each side: the SIL's from the true pose crossing."""
+    def mean(times) -> float | None:
+        known = [t for t in times if t is not None and not math.isnan(t)]
+        return round(sum(known) / len(known), 2) if known else None
+
+    return {"sil_lap_time_s": mean(r.lap_time_s for r in ours if r.finished),
+            "sim_lap_time_s": mean(r["lap_time_s"] for r in theirs if r["finished"])}
 
 
 def _pct_of(total: float, count: int) -> float:
@@ -67,5 +83,6 @@ def comparison_table(rows: list[dict]) -> tuple[list[str], list[list[str]]]:
 
     body = [[r["track"], str(r["runs"]), pct(r["sil_finish_pct"]), pct(r["sim_finish_pct"]),
              f"{r['sil_finish_pct'] - r['sim_finish_pct']:+.2f}", pct(r["sil_avg_distance_pct_log"]),
-             pct(r["sil_avg_distance_pct_true"]), pct(r["sim_avg_distance_pct"])] for r in rows]
+             pct(r["sil_avg_distance_pct_true"]), pct(r["sim_avg_distance_pct"]),
+             pct(r.get("sil_lap_time_s")), pct(r.get("sim_lap_time_s"))] for r in rows]
     return COMPARISON_HEADER, body
