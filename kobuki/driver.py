@@ -231,6 +231,14 @@ class KobukiDriver:
         self._limited_t = now
         self._command = velocity_to_speed_radius(*self._limited)
 
+    def steady_until(self) -> float:
+        """The clock time (s) up to which every packet's answer is the command streamed now: -inf while
+        the limiter ramps, the command timeout for a nonzero target it has reached, +inf at rest."""
+        with self._state_lock:
+            if self._limited != self._target:
+                return -math.inf
+            return math.inf if self._target == (0.0, 0.0) else self._command_t + self.command_timeout_s
+
     @property
     def last_command(self) -> tuple[int, int]:
         """The base command being streamed (after the limiter): (speed_mm_s, radius_mm)."""

@@ -98,6 +98,7 @@ class KobukiEmulator:
         self._buttons_until: dict[int, float] = {}  # button bit -> emulated time it is released
         self._corrupt_remaining = 0
         self._silent = False
+        self._held: list[bytes] = []  # packets of held steps, not yet written
 
     # ---- lifecycle -----------------------------------------------------------------------------------
 
@@ -242,22 +243,22 @@ class KobukiEmulator:
 
     # ---- time ----------------------------------------------------------------------------------------
 
-    def step(self, dt_s: float) -> None:
-        """Read pending commands, then advance dt_s of emulated time, emitting the packets due."""
+    def step(self, dt_s: float, *, hold: bool = False) -> None:
+        """Read pending commands, then advance dt_s of emulated time, emitting the packets due; with
+        ``hold`` they go out with the next write instead (for a caller that needs no answer between)."""
         with self._lock:
             self._read_commands()
             end_s = self._time_s + max(0.0, dt_s)
-            packets = []
             while (self._packets_emitted + 1) * FEEDBACK_PERIOD_S <= end_s + _TIME_EPSILON_S:
                 due_s = (self._packets_emitted + 1) * FEEDBACK_PERIOD_S
                 self._integrate(due_s - self._time_s)
                 self._packets_emitted += 1
-                packets.append(self._next_feedback())
+                self._held.append(self._next_feedback())
             self._integrate(end_s - self._time_s)
-            # The packets of one step in one write: a stepped run's reader wakes once per step, not per
-            # packet (the bytes on the line are the same).
-            if packets:
-                self._write(b"".join(packets))
+            # The packets of a step (and of the held steps before it) in one write: a stepped run's
+            # reader wakes once per write, not per packet (the bytes on the line are the same).
+            if self._held and not hold:
+                self._write(b"")
 
     def _run_real_time(self) -> None:
         last = self._clock()
@@ -286,6 +287,7 @@ class KobukiEmulator:
     # ---- wire ----------------------------------------------------------------------------------------
 
     def _write(self, data: bytes) -> None:
+        data, self._held = b"".join(self._held) + data, []  # held packets first, in order
         if self._master_fd is None or self._silent:
             return
         try:

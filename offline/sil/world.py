@@ -82,6 +82,7 @@ class World:
         self.crash: Crash | None = None
         self.on_advance: Callable[[World], None] | None = None  # called at the end of every advance
         self._events: list[tuple[float, int, Callable[[], None]]] = []
+        self._drill = False  # events were scheduled: every packet is handed over (its faults may need it)
         self.handover_timeouts = 0  # hand-overs that waited in vain (faults on the line)
         self._window = world_window(track, camera_range_units)
         self._vertex = 0  # the robot's centre-line piece
@@ -119,6 +120,7 @@ class World:
     def schedule(self, t: float, action: Callable[[], None]) -> None:
         """Run ``action`` when virtual time reaches ``t`` (s), e.g. a fault of a drill."""
         self._events.append((float(t), len(self._events), action))
+        self._drill = True
         self._events.sort(key=lambda e: e[:2])
 
     # stepping
@@ -142,12 +144,14 @@ class World:
             # The clock first: feedback emitted in this step is received at its end, so the newest
             # packet's receive time (the driver's link check) is the same in every run.
             dt = max(0.0, stop - self.clock.now())
+            hold = stop < t - SAME_INSTANT_S and self._answers_steady(t)
             self.clock.advance(stop)
-            self.emulator.step(dt)
-            # The driver answers every packet with its acceleration limiter's next command (as
-            # kobuki_core): the emulator takes that answer before the next step integrates.
-            self._await_feedback()
-            self._deliver_commands()
+            self.emulator.step(dt, hold=hold)
+            if not hold:
+                # The driver answers every packet with its acceleration limiter's next command (as
+                # kobuki_core): the emulator takes that answer before the next step integrates.
+                self._await_feedback()
+                self._deliver_commands()
             if tick > self.camera_tick and stop >= tick_t - SAME_INSTANT_S:
                 self._capture(tick)
             while self._events and self._events[0][0] <= stop + SAME_INSTANT_S:
@@ -217,6 +221,12 @@ class World:
     def _linked(self) -> bool:
         """Both ends hold the line (no hand-over while the cable is pulled or the driver reconnects)."""
         return self.driver is not None and self.driver.connected and self.emulator.connected
+
+    def _answers_steady(self, t: float) -> bool:
+        """Whether the driver answers every packet up to ``t`` with the command the base holds (its
+        limiter at the target, no command timeout before ``t``): the packets of the steps before ``t``
+        can then be held and handed over together at ``t``, parsed as before, the base's command the same."""
+        return not self._drill and self._linked() and t <= self.driver.steady_until()
 
     def _deliver_commands(self) -> None:
         """Let the emulator read the pty until it holds the driver's last command (bounded wait)."""

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import os
 import threading
 import time
@@ -306,3 +307,22 @@ def driver_w(command: tuple[int, int]) -> float:
     from kobuki.kinematics import speed_radius_to_velocity
 
     return speed_radius_to_velocity(*command)[1]
+
+
+def test_steady_until_says_how_long_the_streamed_command_holds():
+    """-inf while the limiter ramps; once at a moving target, until the command times out; +inf at rest."""
+    clock = VirtualClock()
+    with KobukiEmulator(stepped=True) as emulator:
+        driver = open_on_a_virtual_clock(emulator, clock)
+        try:
+            assert driver.steady_until() == math.inf
+            driver.set_velocity(0.1, 0.0)
+            assert driver.steady_until() == -math.inf
+            stream(driver, emulator, clock, 0.4)  # 0.1 m/s at +10 mm/s per packet: reached in 0.2 s
+            driver.set_velocity(0.1, 0.0)
+            assert driver.last_command == (100, 0)
+            assert driver.steady_until() == pytest.approx(clock.t + driver.command_timeout_s)
+            driver.stop()
+            assert driver.steady_until() == math.inf
+        finally:
+            driver.close()

@@ -189,3 +189,23 @@ def test_disconnect_and_reconnect_keep_the_link(emulator, port, tmp_path):
     assert len(again.packets()) == 2
     assert emulator.commanded == (80, 0)
     again.close()
+
+
+def test_held_steps_go_out_with_the_next_write_in_order(tmp_path):
+    """A held step writes nothing; the next write carries its packets first, the bytes on the line the
+    same as an unheld run's."""
+    lines = []
+    for hold in (False, True):
+        with KobukiEmulator(stepped=True, link=str(tmp_path / f"kobuki-{hold}"), accel_limits=False) as emu:
+            host = Port(emu.path)
+            emu.step(0.1, hold=hold)
+            held = host.read_raw()
+            emu.step(0.06)
+            lines.append((held, host.read_raw()))
+            host.close()
+    (unheld_first, unheld_rest), (held_first, held_rest) = lines
+    assert held_first == b""
+    assert held_rest == unheld_first + unheld_rest
+    stamps = [p.decode_feedback(payload)["basic_sensor_data"].timestamp_ms
+              for payload in p.StreamParser().feed(held_rest)]
+    assert stamps == list(range(20, 161, 20))
