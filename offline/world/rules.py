@@ -150,9 +150,12 @@ class FinishLine:
 
 
 def finish_line(track: Track) -> FinishLine:
-    """The finish line of `track` (on the ovals over the lap's start: armed only on the lap's last pair)."""
-    ends = track.centerline[np.hypot(*(track.centerline - track.finish_xy).T) > CLOSED_TOLERANCE]
-    direction = track.finish_xy - ends[-1]
+    """The finish line of `track` (on the ovals over the lap's start: armed only on the lap's last pair):
+    through the finish marker as placed, across the centre line's direction at its end (the designed
+    track's, so that a marker moved by track noise moves the line, not its direction)."""
+    end = track.centerline[-1]
+    ends = track.centerline[np.hypot(*(track.centerline - end).T) > CLOSED_TOLERANCE]
+    direction = end - ends[-1]
     return FinishLine(np.asarray(track.finish_xy, dtype=np.float64), direction / np.hypot(*direction),
                       float(track.width), float(track.pair_s[-1]))
 

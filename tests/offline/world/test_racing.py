@@ -107,6 +107,19 @@ def test_a_crossing_counts_forward_within_the_line_and_once_armed():
     assert np.isnan(crossing(x - 0.3, x + 0.1, s=line.armed_s - 0.5))  # the last pair not passed yet
 
 
+def test_on_a_noisy_track_the_line_runs_through_the_moved_marker_across_the_track():
+    for seed in range(5):
+        clean, noisy = build_track("0"), build_track("0", noise=True, seed=seed)
+        line, clean_line = finish_line(noisy), finish_line(clean)
+        np.testing.assert_allclose(line.point, noisy.finish_xy)
+        np.testing.assert_allclose(line.forward, clean_line.forward)  # along the track, as without noise
+        x = line.point[0]
+        s = np.array([line.armed_s + 1.0])
+        crossed = finish_crossing(np.array([[x - 0.3, 0.0]]), np.array([[x + 0.1, 0.0]]), s, line.point[None],
+                                  line.forward[None], np.array([line.half_length]), np.array([line.armed_s]))
+        assert not np.isnan(crossed[0])
+
+
 def test_on_the_oval_the_line_over_the_start_is_armed_only_at_the_laps_end():
     track = build_track("oval-acw")
     line = finish_line(track)
