@@ -13,8 +13,9 @@ conditions (offline/world/conditions.py ConditionSample), in this order:
    ``b + (1 - b) g / 255`` of a white pad's (b = INK_REFLECTANCE);
 2. glare: a specular highlight on a pad seen from near the direction in which it mirrors the room's
    lights (a direction fixed per marker, within GLARE_SPREAD_DEG of its normal; a Gaussian lobe of
-   GLARE_LOBE_DEG around it), a Gaussian spot whose peak is ``glare`` times a white pad's light times
-   the square of the cosine between the pad's normal and the line of sight;
+   GLARE_LOBE_DEG around it), a Gaussian spot whose peak is g = ``glare`` x facing^2 x lobe of a white
+   pad's light, facing the cosine between the pad's normal and the line of sight (:func:`pad_glare`,
+   the rule the simulator's camera applies too);
 3. exposure: the signal in grey levels is ``255 * light * gain * exposure_ms / REFERENCE_EXPOSURE_MS``
    times that (a white pad in the lab's light at the reference exposure and gain 1 is full white, as
    the renderer draws it);
@@ -57,6 +58,19 @@ def blur_length_px(v_units_s, w_rad_s, exposure_s, fx_px, x, z):
     x, z = np.asarray(x, dtype=np.float64), np.asarray(z, dtype=np.float64)
     slope = x / z
     return fx_px * exposure_s * (w_rad_s * (1.0 + slope * slope) + v_units_s * x / (z * z))
+
+
+def pad_glare(glare, ids, normal_yaw_rad, bearing_rad, facing):
+    """g: the glare highlight's peak on each pad as a fraction of a white pad's light, for an episode's
+    ``glare`` and pads of these ids and normal yaws seen at ``bearing_rad`` (world yaw of the line from
+    the pad to the camera) with ``facing`` (cosine between the normal and that line); 0 for a pad facing
+    away. Arrays broadcast: the formation's (M,) markers, the simulator's (K, R) candidates."""
+    # A lamp's reflection reaches the camera only from around one direction per pad: the pad's normal
+    # turned by a fixed angle per marker id (within GLARE_SPREAD_DEG), the lobe GLARE_LOBE_DEG about it.
+    mirror = normal_yaw_rad + np.radians(GLARE_SPREAD_DEG) * (np.modf(ids * 0.7548777)[0] - 0.5) * 2
+    off = np.angle(np.exp(1j * (bearing_rad - mirror)))
+    lobe = np.exp(-0.5 * (off / np.radians(GLARE_LOBE_DEG)) ** 2)
+    return glare * np.where(facing > 0, facing**2 * lobe, 0.0)
 
 
 def pinhole_of(intrinsics: Intrinsics) -> Intrinsics:
@@ -129,9 +143,11 @@ class ImageFormation:
         grey = renderer.render_grey(pose, motion=self.motion(v_units_s, w_rad_s))
         return self.expose(grey, renderer, pose, frame_index)
 
-    def expose(self, grey: np.ndarray, renderer, pose, frame_index: int = 0) -> np.ndarray:
+    def expose(self, grey: np.ndarray, renderer, pose, frame_index: int = 0, glare=None) -> np.ndarray:
         """Steps 0-4 of the module docstring on a rendered pinhole frame (H, W) uint8.
 
+        ``glare``: each of the renderer's markers' g (M,) (fraction of a white pad's light), by default
+        the sample's by :meth:`pad_glare`; the detection bench sets it directly.
         For speed the lens is applied to the rendered grey first (it is geometry, the rest per pixel),
         the light and exposure and the noise's std are lookup tables of that grey (so the shot noise
         follows the light before glare, which only brightens small spots), and glare is placed
@@ -140,8 +156,10 @@ class ImageFormation:
         if self._maps is not None:
             grey = cv2.remap(grey, *self._maps, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
         signal = cv2.LUT(grey, self._signal_of_grey)  # steps 1 and 4: float32 grey levels, unclipped
-        if self.sample.glare > 0:
-            self._add_glare(signal, renderer, pose)
+        if glare is None and self.sample.glare > 0:
+            glare = self.pad_glare(renderer, pose)
+        if glare is not None:
+            self._add_glare(signal, renderer, pose, np.asarray(glare, dtype=np.float64))
         if self.noisy:  # a saturated pixel (far over 255) reads 255 whatever its noise
             h, w = signal.shape
             dy, dx = bank_offset(self.seed, frame_index)
@@ -150,21 +168,22 @@ class ImageFormation:
         cv2.max(signal, 0.0, dst=signal)
         return cv2.convertScaleAbs(signal)  # rounded, saturated at 255
 
-    def _add_glare(self, signal: np.ndarray, renderer, pose) -> None:
-        """A Gaussian highlight on every pad in front of the camera that faces it (in place)."""
+    def pad_glare(self, renderer, pose) -> np.ndarray:
+        """g (M,) of the renderer's markers seen from pose under this episode's glare (:func:`pad_glare`)."""
         m = renderer.markers
-        centres = renderer.marker_centres_camera(pose)  # (M, 3) camera axes, units
         to_marker = m.xy - np.asarray(pose[:2], dtype=np.float64)
         facing = -(to_marker[:, 0] * np.cos(m.normal_yaw) + to_marker[:, 1] * np.sin(m.normal_yaw))
         facing /= np.maximum(np.hypot(to_marker[:, 0], to_marker[:, 1]), 1e-9)  # cos, line of sight
-        # A lamp's reflection reaches the camera only from around one direction per pad: its
-        # direction is the pad's normal turned by a fixed angle per marker id, the lobe GLARE_LOBE_DEG.
         bearing = np.arctan2(-to_marker[:, 1], -to_marker[:, 0])  # from the pad to the camera
-        mirror = m.normal_yaw + np.radians(GLARE_SPREAD_DEG) * (np.modf(m.ids * 0.7548777)[0] - 0.5) * 2
-        off = np.angle(np.exp(1j * (bearing - mirror)))
-        lobe = np.exp(-0.5 * (off / np.radians(GLARE_LOBE_DEG)) ** 2)
-        strength = 255.0 * self.scale * self.sample.glare * facing**2 * lobe  # peak, grey levels
-        lit = np.flatnonzero((centres[:, 2] > 0.2) & (facing > 0) & (strength > 0.5))
+        return pad_glare(self.sample.glare, m.ids, m.normal_yaw, bearing, facing)
+
+    def _add_glare(self, signal: np.ndarray, renderer, pose, glare: np.ndarray) -> None:
+        """A Gaussian highlight of peak ``glare`` (M,) of a white pad's light on every pad in front of
+        the camera (in place)."""
+        m = renderer.markers
+        centres = renderer.marker_centres_camera(pose)  # (M, 3) camera axes, units
+        strength = 255.0 * self.scale * glare  # peak, grey levels
+        lit = np.flatnonzero((centres[:, 2] > 0.2) & (strength > 0.5))
         if not len(lit):
             return
         cam = self.intrinsics  # through the lens, where the frame shows each pad
