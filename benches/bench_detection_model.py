@@ -1,6 +1,7 @@
 """Measure the real detector on rendered frames: the simulator's measured detection model.
 
-    python benches/bench_detection_model.py [--frames 3] [--out docs/detection_model.json]
+    python benches/bench_detection_model.py [--frames 3] [--glare-frames 24] [--glare-only]
+                                            [--out docs/detection_model.json]
 
 For every cell of a grid over distance (track units), viewing angle (degrees between the marker's
 normal and the line of sight), horizontal blur length (px) and signal (light x gain x exposure over
@@ -13,7 +14,16 @@ detector (onboard/perception/detect.py MarkerDetector, as `build_detector` makes
 fraction of markers detected (the right id within 20 % + 0.1 units of the truth) and the RMS error
 of x and z of those detections, units.
 
-Writes the table as JSON (docs/detection_model.json, what offline/world/imaging/detection_model.py
+A second, separate measurement, the glare table (``--glare-only`` redoes it alone, keeping the base
+table): over distance, signal and g (the glare highlight's peak as a fraction of a white pad's light,
+offline/world/imaging/formation.py pad_glare) at blur 0 and gain 1, ``--glare-frames`` frames a cell,
+each of three markers with random ids (the highlight's place on the pad is fixed per id) at a viewing
+angle drawn within GLARE_SPREAD_DEG (where the mirror directions, so the highlights, are). Each frame
+is rendered once and exposed at every g of the axis with the same noise, so a cell's difference from
+g = 0 is the glare's alone. Per cell: P(detect), the RMS x and z error, and the false detections (a
+wrong id or a z off the truth) per marker shown.
+
+Writes the tables as JSON (docs/detection_model.json, what offline/world/imaging/detection_model.py
 loads) and a readable summary as Markdown beside it (docs/detection_model.md).
 """
 
@@ -30,7 +40,7 @@ from pathlib import Path
 import numpy as np
 
 from offline.world.conditions import IDEAL_SAMPLE
-from offline.world.imaging.formation import REFERENCE_EXPOSURE_MS, ImageFormation
+from offline.world.imaging.formation import GLARE_SPREAD_DEG, REFERENCE_EXPOSURE_MS, ImageFormation
 from offline.world.render import MarkerRenderer, Markers, Motion
 from onboard.camera.intrinsics import D435_640X480
 from onboard.perception.detect import MarkerDetector
@@ -41,6 +51,13 @@ AXES = {
     "blur_px": [0.0, 3.0, 6.0, 10.0, 15.0, 22.0],
     "signal": [0.25, 0.5, 1.0, 2.0, 4.0],
     "gain": [1.0, 4.0],
+}
+# Glare blanks a pad's black cells once the highlight's grey, 255 x signal x g, nears a white pad's
+# full white: a sharp edge near signal x g = 0.5, so g is fine there and signal twice as fine as AXES.
+GLARE_AXES = {
+    "distance_units": AXES["distance_units"],
+    "signal": [0.25, 0.5, 0.71, 1.0, 1.41, 2.0, 2.83, 4.0],
+    "glare": [0.0, 0.1, 0.2, 0.25, 0.3, 0.35, 0.4, 0.5, 0.6, 0.8],
 }
 HEIGHTS_UNITS = (0.1, 0.5, 0.6)  # the track's marker centre heights (the camera at 0.3)
 READ_NOISE = 2.0  # grey levels at gain 1 (docs/conditions.md)
@@ -97,6 +114,62 @@ def measure_cell(detector, distance, angle_deg, blur_px, signal, gain, frames: i
     return shown, found, sx, sz
 
 
+def measure_glare_row(detector, distance, signal, glares, frames: int, seed: int):
+    """(shown, detected, sum of x error^2, sum of z error^2, false detections), each (len(glares),),
+    over ``frames`` frames at one distance and signal, every frame exposed at each g of ``glares``."""
+    rng = np.random.default_rng(seed)
+    sample = dataclasses.replace(IDEAL_SAMPLE, name="measure", exposure_ms=REFERENCE_EXPOSURE_MS, gain=1.0,
+                                 light=signal, read_noise=READ_NOISE)
+    shown, found, false = np.zeros((3, len(glares)), int)
+    sx, sz = np.zeros((2, len(glares)))
+    for k in range(frames):
+        markers = cell_scene(distance, rng.uniform(0.0, GLARE_SPREAD_DEG), rng)
+        renderer = MarkerRenderer(markers, D435_640X480)
+        formation = ImageFormation(sample, D435_640X480, seed=int(rng.integers(1 << 30)))
+        grey = renderer.render_grey((0.0, 0.0, 0.0))
+        truth = renderer.marker_centres_camera((0.0, 0.0, 0.0))
+        for i, g in enumerate(glares):
+            frame = formation.expose(grey, renderer, (0.0, 0.0, 0.0), k, glare=np.full(len(markers.ids), g))
+            row = {int(m): j for j, m in enumerate(markers.ids)}
+            shown[i] += len(markers.ids)
+            for d in detector.detect(frame):
+                j = row.pop(d.id, None)
+                if j is not None and abs(d.z - truth[j, 2]) < 0.2 * truth[j, 2] + 0.1:
+                    found[i] += 1
+                    sx[i] += (d.x - truth[j, 0]) ** 2
+                    sz[i] += (d.z - truth[j, 2]) ** 2
+                else:
+                    false[i] += 1
+    return shown, found, sx, sz, false
+
+
+def measure_glare(axes: dict, frames: int, seed: int = 0) -> dict:
+    """The glare table over ``axes`` (a dict like GLARE_AXES): p_detect, x_rms_units, z_rms_units,
+    false_per_marker, markers, each (distance, signal, g)."""
+    detector = MarkerDetector(D435_640X480, max_id=180)
+    d_axis, s_axis, g_axis = axes["distance_units"], axes["signal"], axes["glare"]
+    shape = (len(d_axis), len(s_axis), len(g_axis))
+    shown, found, false = np.zeros((3, *shape), int)
+    sx, sz = np.zeros((2, *shape))
+    for n, (i, j) in enumerate(itertools.product(range(shape[0]), range(shape[1]))):
+        shown[i, j], found[i, j], sx[i, j], sz[i, j], false[i, j] = measure_glare_row(
+            detector, d_axis[i], s_axis[j], g_axis, frames, seed=seed * 1_000_003 + 7_000_000 + n)
+    false_per_marker = (false / shown).round(4).tolist()
+    return {"axes": axes, **_rates(shown, found, sx, sz), "false_per_marker": false_per_marker}
+
+
+def _rates(shown, found, sx, sz) -> dict:
+    """P(detect) and the RMS x and z errors (NaN where nothing was detected) of a table's counts."""
+    with np.errstate(invalid="ignore", divide="ignore"):
+        x_rms, z_rms = np.sqrt(sx / found), np.sqrt(sz / found)
+    return {
+        "p_detect": (found / shown).round(4).tolist(),
+        "x_rms_units": np.where(found > 0, x_rms, np.nan).round(5).tolist(),
+        "z_rms_units": np.where(found > 0, z_rms, np.nan).round(5).tolist(),
+        "markers": shown.tolist(),
+    }
+
+
 def measure(axes: dict, frames: int, seed: int = 0, progress=None) -> dict:
     """The table over ``axes`` (a dict like AXES): p_detect, x_rms_units, z_rms_units, markers."""
     detector = MarkerDetector(D435_640X480, max_id=180)  # as build_detector makes it for a 90-pair track
@@ -109,15 +182,7 @@ def measure(axes: dict, frames: int, seed: int = 0, progress=None) -> dict:
             detector, *values, frames=frames, seed=seed * 1_000_003 + n)
         if progress is not None and n % 200 == 0:
             progress(n, int(np.prod(shape)))
-    with np.errstate(invalid="ignore", divide="ignore"):
-        x_rms, z_rms = np.sqrt(sx / found), np.sqrt(sz / found)
-    return {
-        "axes": axes,
-        "p_detect": (found / shown).round(4).tolist(),
-        "x_rms_units": np.where(found > 0, x_rms, np.nan).round(5).tolist(),
-        "z_rms_units": np.where(found > 0, z_rms, np.nan).round(5).tolist(),
-        "markers": shown.tolist(),
-    }
+    return {"axes": axes, **_rates(shown, found, sx, sz)}
 
 
 def markdown(table: dict) -> str:
@@ -143,6 +208,25 @@ def markdown(table: dict) -> str:
     out.append("\n### RMS z error (units) by distance, viewing angle 0, blur 0, signal 1, gain 1\n\n" + head)
     out.append("| z | " + " | ".join("-" if math.isnan(x) else f"{x:.3f}" for x in z[:, 0, blur0, sig1, 0])
                + " |\n")
+    if "glare" in table:
+        out.append(glare_markdown(table["glare"], head))
+    return "".join(out)
+
+
+def glare_markdown(glare: dict, head: str) -> str:
+    """The glare table's summary: by distance and g at signal 1 and 2 (bright's range is 1-2.4)."""
+    axes = glare["axes"]
+    p, z, false = (np.array(glare[k], dtype=float) for k in ("p_detect", "z_rms_units", "false_per_marker"))
+    out = [GLARE_HEADER.format(frames=glare["frames_per_cell"], markers=int(np.sum(glare["markers"])),
+                               angle=GLARE_SPREAD_DEG)]
+    for signal in (1.0, 2.0):
+        s = axes["signal"].index(signal)
+        for title, values, fmt in (("P(detect)", p, "{:.2f}"), ("RMS z error (units)", z, "{:.3f}"),
+                                   ("false detections per marker", false, "{:.2f}")):
+            out.append(f"\n### {title} by distance (units) and glare g, signal {signal:g}\n\n" + head)
+            for i, g in enumerate(axes["glare"]):
+                cells = ("-" if math.isnan(x) else fmt.format(x) for x in values[:, s, i])
+                out.append(f"| g {g:g} | " + " | ".join(cells) + " |\n")
     return "".join(out)
 
 
@@ -159,21 +243,44 @@ white), gain (noise grows with it). A detection counts when its id is right and 
 + 0.1 units of the truth.
 """
 
+GLARE_HEADER = """
+## Glare
+
+A separate table by distance, signal and g, the glare highlight's peak as a fraction of a white pad's
+light (offline/world/imaging/formation.py `pad_glare`: the episode's glare x facing^2 x the mirror
+lobe), at blur 0 and gain 1, the viewing angle drawn within 0-{angle:g} degrees (where the mirror
+directions are) and random ids (the highlight's place on the pad is fixed per id): {frames} frames
+per cell, each exposed at every g with the same noise, {markers} markers in all. The simulator
+combines it with the table above: P(detect) = P x min(P_glare(g) / P_glare(0), 1) (glare only takes
+detections away; where P_glare(0) is 0 the ratio is 1) and each error std = sqrt(std^2 + max(rms(g)^2
+- rms(0)^2, 0)), the glare table interpolated at the marker's distance, signal and g. False detections
+(a wrong id, or a z off the truth) are counted but not modelled.
+"""
+
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--frames", type=int, default=3, help="frames per cell (3 markers each, 1 nearer)")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--glare-frames", type=int, default=24, help="frames per cell of the glare table")
+    parser.add_argument("--glare-only", action="store_true",
+                        help="measure the glare table alone, keeping --out's base table")
     parser.add_argument("--out", default=str(ROOT / "docs" / "detection_model.json"))
     args = parser.parse_args()
     start = time.perf_counter()
     def progress(n, total):
         print(f"cell {n} of {total}, {time.perf_counter() - start:.0f} s", flush=True)
 
-    table = measure(AXES, args.frames, args.seed, progress=progress)
-    table = {"frames_per_cell": args.frames, "seed": args.seed, "read_noise": READ_NOISE,
-             "reference_exposure_ms": REFERENCE_EXPOSURE_MS, "intrinsics": "D435_640X480", **table}
     out = Path(args.out)
+    if args.glare_only:
+        table = json.loads(out.read_text())
+    else:
+        table = measure(AXES, args.frames, args.seed, progress=progress)
+        table = {"frames_per_cell": args.frames, "seed": args.seed, "read_noise": READ_NOISE,
+                 "reference_exposure_ms": REFERENCE_EXPOSURE_MS, "intrinsics": "D435_640X480", **table}
+    table["glare"] = {"frames_per_cell": args.glare_frames, "blur_px": 0.0, "gain": 1.0,
+                      "viewing_angle_deg": [0.0, GLARE_SPREAD_DEG],
+                      **measure_glare(GLARE_AXES, args.glare_frames, args.seed)}
     out.write_text(json.dumps(table, separators=(",", ":")) + "\n")
     out.with_suffix(".md").write_text(markdown(table))
     print(f"wrote {out} and {out.with_suffix('.md')} in {time.perf_counter() - start:.0f} s")
