@@ -80,7 +80,7 @@ def camera_model(camera: str | CameraModel) -> CameraModel:
 
 
 def see(cam: CameraModel, markers, pose: np.ndarray, occluder_offsets, rng: np.random.Generator,
-        window_rows: int | None = None, fold_rows: int = 0, sight=None):
+        window_rows: int | None = None, fold_rows: int = 0, sight=None, ids=None):
     """What each robot's camera sees of its candidate markers.
 
     markers: x, y, normal x, normal y (world) and bottom edge above the camera, each (K, R) - candidate
@@ -92,7 +92,8 @@ def see(cam: CameraModel, markers, pose: np.ndarray, occluder_offsets, rng: np.r
     and squared true distances, units. With ``sight`` (offline/world/imaging/detection_model.py Sight,
     under every condition but ideal) the measured detection model replaces the range, width and
     facing limits: each marker in the field of view, facing the camera and not hidden is detected
-    with its measured probability, with its measured x and z errors.
+    with its measured probability, with its measured x and z errors (and under glare, which needs
+    the markers' ``ids`` (K, R), those of the glare table for each pad's glare).
     Works on (K, R) arrays so that comparing each marker with its neighbours along the track slices
     whole contiguous rows.
     """
@@ -121,7 +122,10 @@ def see(cam: CameraModel, markers, pose: np.ndarray, occluder_offsets, rng: np.r
     else:
         with np.errstate(divide="ignore", invalid="ignore"):
             cos_view = -n_dot_d / np.sqrt(distance2)
-        found, x_seen, z_seen = sight.detect(cam.focal_px, x, z, distance2, cos_view, rng)
+        pads = None
+        if sight.glare is not None:  # the glare rule needs each pad's id, normal and bearing to the camera
+            pads = (ids, np.arctan2(ny, nx), np.arctan2(-dy, -dx))
+        found, x_seen, z_seen = sight.detect(cam.focal_px, x, z, distance2, cos_view, rng, pads)
         visible &= found
     window_rows = len(z) if window_rows is None else window_rows
     visible &= ~_hidden(lo, hi, z, occluder_offsets, window_rows, fold_rows)

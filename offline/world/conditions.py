@@ -202,6 +202,7 @@ class Dynamics:
         self.exposure_ms = np.full(n, IDEAL_SAMPLE.exposure_ms)
         self.gain = np.full(n, IDEAL_SAMPLE.gain)
         self.light = np.full(n, IDEAL_SAMPLE.light)
+        self.glare = np.full(n, IDEAL_SAMPLE.glare)
 
     def start_episodes(self, rows: np.ndarray, pose: np.ndarray, rng: np.random.Generator) -> None:
         """New episodes for robots rows (already at their starts): a fresh sample each, at rest."""
@@ -212,13 +213,14 @@ class Dynamics:
             self.exposure_ms[row] = sample.exposure_ms
             self.gain[row] = sample.gain
             self.light[row] = sample.light
+            self.glare[row] = sample.glare
         self.v_m_s[rows] = 0.0
         self.w_rad_s[rows] = 0.0
         self.capture_pose[rows] = pose[rows]
 
     def sight(self, rows):
         """The measured detector's view (offline/world/imaging/detection_model.py) for robots rows this
-        step: their episodes' exposure, light and gain, and the velocity during the exposure; None
+        step: their episodes' exposure, light, gain and glare, and the velocity during the exposure; None
         where no robot's camera has an exposure to model."""
         from offline.world.imaging.detection_model import Sight  # the measured table loads only here
 
@@ -226,7 +228,7 @@ class Dynamics:
         if not (exposure_ms > 0).any():
             return None  # an ideal camera (no exposure modelled): the geometric limits, as in the ideal world
         return Sight.of_arrays(exposure_ms, self.gain[rows], self.light[rows],
-                               self.v_m_s[rows] / C.UNIT_LENGTH_M, self.w_rad_s[rows])
+                               self.v_m_s[rows] / C.UNIT_LENGTH_M, self.w_rad_s[rows], glare=self.glare[rows])
 
     def move(self, pose: np.ndarray, w_rad_s: np.ndarray, moving: np.ndarray | None = None,
              v_units_s: np.ndarray | None = None) -> None:

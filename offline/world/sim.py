@@ -378,7 +378,7 @@ class BatchSim:
         fold_rows = int(bank.fold_count.take(self._piece[rows]).max(initial=0)) if bank.fold_rows else 0
         sight = self._dynamics and self._dynamics.sight(rows)  # under conditions: the measured detector
         x, z, visible, distance2 = see(self.camera, markers, pose, bank.occlusion_offsets, self.rng,
-                                       bank.window, fold_rows, sight)
+                                       bank.window, fold_rows, sight, ids)
         if self._dynamics is not None:  # the camera saw the capture pose; the crash rule takes the true one
             distance2 = true_distance2(markers, self._pose[rows])
         return ids.T, x.T, z.T, visible.T, distance2

@@ -9,6 +9,12 @@ condition but ``ideal``, given the step's :class:`Sight`: each robot's motion (t
 offline/world/imaging/formation.py's closed form, the same the image tests check) and its episode's
 exposure, light and gain. The table was measured with the D435 calibration; another focal length
 is looked up at the distance where a marker has the same size in pixels.
+
+Glare has its own table by distance, signal and g (the highlight's peak as a fraction of a white
+pad's light, offline/world/imaging/formation.py pad_glare: the rule the image formation draws by).
+For a robot whose episode has glare, each candidate's g comes from its id, normal and bearing to the
+camera, and the glare table scales P(detect) by P_glare(g) / P_glare(0) (at most 1) and adds
+rms(g)^2 - rms(0)^2 (at least 0) to each error's variance (docs/detection_model.md).
 """
 
 from __future__ import annotations
@@ -21,31 +27,42 @@ from pathlib import Path
 
 import numpy as np
 
-from offline.world.imaging.formation import REFERENCE_EXPOSURE_MS, blur_length_px
+from offline.world.imaging.formation import REFERENCE_EXPOSURE_MS, blur_length_px, pad_glare
 from onboard.errors import ConfigError
 
 TABLE_PATH = Path(__file__).resolve().parents[3] / "docs" / "detection_model.json"
 AXES = ("distance_units", "viewing_angle_deg", "blur_px", "signal", "gain")
+GLARE_AXES = ("distance_units", "signal", "glare")
 LOG_AXES = ("signal", "gain")
 MEASURED_FOCAL_PX = 612.4  # the D435_640X480 calibration the table was measured with
 MISSING_ERROR_UNITS = 0.5  # the error std of a cell with no detection (it is rarely drawn)
 
 
 class DetectionModel:
-    """The measured table: ``lookup`` gives P(detect) and the x and z error std (units)."""
+    """The measured tables: ``lookup`` gives P(detect) and the x and z error std (units), ``lookup_glare``
+    glare's factor on P(detect) and its extra x and z error std."""
 
     def __init__(self, table: dict):
         try:
             self.axes = [np.asarray(table["axes"][name], dtype=np.float64) for name in AXES]
             values = [np.asarray(table[key], dtype=np.float64) for key in ("p_detect", "x_rms_units",
                                                                            "z_rms_units")]
+            glare = table["glare"]
+            self.glare_axes = [np.asarray(glare["axes"][name], dtype=np.float64) for name in GLARE_AXES]
+            glare_values = [np.asarray(glare[key], dtype=np.float64) for key in ("p_detect", "x_rms_units",
+                                                                                 "z_rms_units")]
         except (KeyError, TypeError, ValueError) as exc:
             raise ConfigError(f"detection model table: missing or bad {exc}") from None
-        shape = tuple(len(a) for a in self.axes)
-        if any(v.shape != shape for v in values):
-            raise ConfigError(f"detection model table: values are not on its {shape} grid")
-        self._grid = [np.log(a) if name in LOG_AXES else a for name, a in zip(AXES, self.axes, strict=True)]
+        for axes, table_values in ((self.axes, values), (self.glare_axes, glare_values)):
+            shape = tuple(len(a) for a in axes)
+            if any(v.shape != shape for v in table_values):
+                raise ConfigError(f"detection model table: values are not on its {shape} grid")
+        if self.glare_axes[2][0] != 0.0:
+            raise ConfigError("detection model table: the glare table's g axis must start at 0")
+        self._grid = _log_grid(AXES, self.axes)
         self.values = np.stack([values[0]] + [_fill_missing(v) for v in values[1:]], axis=-1)
+        self._glare_grid = _log_grid(GLARE_AXES, self.glare_axes)
+        self.glare_values = _glare_effect(*glare_values)
         self.max_distance_units = float(self.axes[0][-1])
 
     @staticmethod
@@ -59,23 +76,54 @@ class DetectionModel:
 
     def lookup(self, distance_units, viewing_angle_deg, blur_px, signal, gain):
         """(P(detect), x std, z std) interpolated at the given points (arrays broadcast together)."""
-        coords = np.broadcast_arrays(*(np.asarray(c, dtype=np.float64) for c in
-                                       (distance_units, viewing_angle_deg, blur_px, signal, gain)))
-        lows, fracs = [], []
-        for name, grid, c in zip(AXES, self._grid, coords, strict=True):
-            c = np.log(np.maximum(c, 1e-9)) if name in LOG_AXES else c
-            c = np.clip(c, grid[0], grid[-1])
-            low = np.clip(np.searchsorted(grid, c, side="right") - 1, 0, len(grid) - 2)
-            lows.append(low)
-            fracs.append((c - grid[low]) / (grid[low + 1] - grid[low]))
-        out = np.zeros((*coords[0].shape, 3))
-        for corner in itertools.product((0, 1), repeat=len(AXES)):
-            weight = np.ones(coords[0].shape)
-            for bit, frac in zip(corner, fracs, strict=True):
-                weight = weight * (frac if bit else 1.0 - frac)
-            index = tuple(low + bit for low, bit in zip(lows, corner, strict=True))
-            out += weight[..., None] * self.values[index]
-        return out[..., 0], out[..., 1], out[..., 2]
+        return _interpolate(AXES, self._grid, self.values,
+                            (distance_units, viewing_angle_deg, blur_px, signal, gain))
+
+    def lookup_glare(self, distance_units, signal, glare):
+        """(factor on P(detect), extra x std, extra z std) for glare g at the given points."""
+        return _interpolate(GLARE_AXES, self._glare_grid, self.glare_values, (distance_units, signal, glare))
+
+
+def _log_grid(names, axes) -> list[np.ndarray]:
+    return [np.log(a) if name in LOG_AXES else a for name, a in zip(names, axes, strict=True)]
+
+
+def _interpolate(names, grid, values, coords):
+    """Multilinear interpolation of values (*grid shape, 3) at coords (broadcast together), held at
+    the grid's edges beyond it: three arrays."""
+    coords = np.broadcast_arrays(*(np.asarray(c, dtype=np.float64) for c in coords))
+    lows, fracs = [], []
+    for name, axis, c in zip(names, grid, coords, strict=True):
+        c = np.log(np.maximum(c, 1e-9)) if name in LOG_AXES else c
+        c = np.clip(c, axis[0], axis[-1])
+        low = np.clip(np.searchsorted(axis, c, side="right") - 1, 0, len(axis) - 2)
+        lows.append(low)
+        fracs.append((c - axis[low]) / (axis[low + 1] - axis[low]))
+    out = np.zeros((*coords[0].shape, 3))
+    for corner in itertools.product((0, 1), repeat=len(names)):
+        weight = np.ones(coords[0].shape)
+        for bit, frac in zip(corner, fracs, strict=True):
+            weight = weight * (frac if bit else 1.0 - frac)
+        index = tuple(low + bit for low, bit in zip(lows, corner, strict=True))
+        out += weight[..., None] * values[index]
+    return out[..., 0], out[..., 1], out[..., 2]
+
+
+def _glare_effect(p, x_rms, z_rms) -> np.ndarray:
+    """The glare table's (distance, signal, g) counts as (factor on P(detect), extra x std, extra z
+    std): P(g) / P(0), at most 1 (glare only takes detections away) and 1 where P(0) is 0; the extra
+    std sqrt(rms(g)^2 - rms(0)^2), at least 0. A cell without detections takes the error at g = 0 from
+    the nearest nearer distance (as the base table) and at g > 0 that of the next lower g."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        factor = np.where(p[..., :1] > 0, np.minimum(p / p[..., :1], 1.0), 1.0)
+    extra = []
+    for rms in (x_rms, z_rms):
+        rms = rms.copy()
+        rms[..., 0] = _fill_missing(rms[..., 0])
+        for i in range(1, rms.shape[-1]):
+            rms[..., i] = np.where(np.isnan(rms[..., i]), rms[..., i - 1], rms[..., i])
+        extra.append(np.sqrt(np.maximum(rms**2 - rms[..., :1] ** 2, 0.0)))
+    return np.stack([factor, *extra], axis=-1)
 
 
 def _fill_missing(values: np.ndarray) -> np.ndarray:
@@ -90,7 +138,8 @@ def _fill_missing(values: np.ndarray) -> np.ndarray:
 @dataclass(frozen=True)
 class Sight:
     """What the simulator's camera needs besides geometry, per robot (R,) this step: its motion and
-    its episode's exposure and signal (light x gain x exposure / REFERENCE_EXPOSURE_MS) and gain."""
+    its episode's exposure and signal (light x gain x exposure / REFERENCE_EXPOSURE_MS), gain and glare
+    (None when no robot's episode has any: the glare table is not consulted)."""
 
     model: DetectionModel
     v_units_s: np.ndarray
@@ -98,28 +147,33 @@ class Sight:
     exposure_s: np.ndarray
     signal: np.ndarray
     gain: np.ndarray
+    glare: np.ndarray | None = None
 
     @classmethod
     def of(cls, samples, v_units_s, w_rad_s, model: DetectionModel | None = None) -> Sight:
         """From each robot's ConditionSample (offline/world/conditions.py) and its (v, w) this step."""
-        exposure_ms, gain, light = (np.array([getattr(s, name) for s in samples], dtype=np.float64)
-                                    for name in ("exposure_ms", "gain", "light"))
-        return cls.of_arrays(exposure_ms, gain, light, v_units_s, w_rad_s, model)
+        exposure_ms, gain, light, glare = (np.array([getattr(s, name) for s in samples], dtype=np.float64)
+                                           for name in ("exposure_ms", "gain", "light", "glare"))
+        return cls.of_arrays(exposure_ms, gain, light, v_units_s, w_rad_s, model, glare)
 
     @classmethod
     def of_arrays(cls, exposure_ms, gain, light, v_units_s, w_rad_s,
-                  model: DetectionModel | None = None) -> Sight:
-        """From per-robot (R,) arrays of the samples' exposure (ms), gain and light, and (v, w)."""
+                  model: DetectionModel | None = None, glare=None) -> Sight:
+        """From per-robot (R,) arrays of the samples' exposure (ms), gain, light and glare, and (v, w)."""
         exposure_ms = np.asarray(exposure_ms, dtype=np.float64)
+        glare = None if glare is None or not np.any(np.asarray(glare) > 0) else np.asarray(glare, np.float64)
         return cls(model or DetectionModel.load(), np.asarray(v_units_s, dtype=np.float64),
                    np.asarray(w_rad_s, dtype=np.float64), exposure_ms / 1000.0,
-                   light * gain * exposure_ms / REFERENCE_EXPOSURE_MS, np.asarray(gain, dtype=np.float64))
+                   light * gain * exposure_ms / REFERENCE_EXPOSURE_MS, np.asarray(gain, dtype=np.float64),
+                   glare)
 
-    def detect(self, focal_px: float, x, z, distance2, cos_view, rng: np.random.Generator):
+    def detect(self, focal_px: float, x, z, distance2, cos_view, rng: np.random.Generator, pads=None):
         """Which of the (K, R) candidates the detector finds, and their noisy x, z (units).
 
         x, z: camera axes; distance2: squared distance; cos_view: cosine between the marker's normal
-        and the line of sight. The step's blur is the closed form at each marker's place.
+        and the line of sight. The step's blur is the closed form at each marker's place. pads: the
+        candidates' (ids, normal yaw rad, bearing rad from the marker to the camera), (K, R) each, for
+        the glare rule; needed when :attr:`glare` is set.
         """
         distance = np.sqrt(distance2) * (MEASURED_FOCAL_PX / focal_px)
         angle = np.degrees(np.arccos(np.clip(cos_view, -1.0, 1.0)))
@@ -127,8 +181,12 @@ class Sight:
             blur = np.abs(blur_length_px(self.v_units_s, self.w_rad_s, self.exposure_s, focal_px, x,
                                          np.maximum(z, 1e-3)))
         p, x_std, z_std = self.model.lookup(distance, angle, blur, self.signal, self.gain)
+        if self.glare is not None:
+            ids, normal_yaw, bearing = pads
+            g = pad_glare(self.glare, ids, normal_yaw, bearing, np.nan_to_num(cos_view))
+            factor, x_extra, z_extra = self.model.lookup_glare(distance, self.signal, g)
+            p, x_std, z_std = p * factor, np.hypot(x_std, x_extra), np.hypot(z_std, z_extra)
         found = rng.random(p.shape) < p
         x = x + x_std * rng.standard_normal(p.shape)
         z = z + z_std * rng.standard_normal(p.shape)
         return found, x.astype(np.float32), z.astype(np.float32)
-

@@ -1,8 +1,9 @@
-"""The measured detection model: the committed table reproduced from the detector, its interpolation,
-and the simulator's camera drawing from it."""
+"""The measured detection model: the committed tables (base and glare) reproduced from the detector,
+their interpolation, and the simulator's camera drawing from them."""
 
 from __future__ import annotations
 
+import dataclasses
 import importlib.util
 import itertools
 from pathlib import Path
@@ -11,8 +12,9 @@ import numpy as np
 import pytest
 
 from offline.world.camera import CAMERA_PRESETS, see
-from offline.world.conditions import IDEAL_SAMPLE, LAB
+from offline.world.conditions import BRIGHT, IDEAL_SAMPLE, LAB
 from offline.world.imaging.detection_model import AXES, DetectionModel, Sight
+from offline.world.imaging.formation import pad_glare
 from onboard import contract as C
 from onboard.camera.intrinsics import D435_640X480
 
@@ -77,7 +79,7 @@ def camera_scene(distance: float, count: int):
 
 def test_the_simulators_camera_draws_the_measured_probability(model):
     count = 4000
-    lab = LAB.draw(np.random.default_rng(0))
+    lab = dataclasses.replace(LAB.draw(np.random.default_rng(0)), glare=0.0)  # glare: tested below
     cam = CAMERA_PRESETS["d435"]
     for distance, w in ((3.0, 0.0), (7.0, 0.0), (3.0, 0.6)):
         markers, pose = camera_scene(distance, count)
@@ -89,6 +91,79 @@ def test_the_simulators_camera_draws_the_measured_probability(model):
         expected, _, z_std = model.lookup(distance * focal_scale, 0.0, blur, signal, lab.gain)
         assert visible.mean() == pytest.approx(float(expected), abs=0.03)
         assert np.std(z - distance) == pytest.approx(float(z_std), rel=0.1, abs=1e-3)
+
+
+def test_a_fresh_glare_measurement_agrees_with_the_glare_table(model):
+    # Other seeds, two signals either side of the edge where glare blanks the pads at 3 units: the
+    # fraction of markers glare leaves within 0.3 of the table's factor (binomial, 18 markers a cell).
+    bench = load_bench()
+    axes = {"distance_units": [3.0], "signal": [1.0, 2.0], "glare": [0.0, 0.2, 0.4, 0.8]}
+    fresh = np.array(bench.measure_glare(axes, frames=6, seed=99)["p_detect"])[0]  # (signal, g)
+    assert fresh[:, 0].min() > 0.9  # near and face on, without glare every marker is found
+    for i, signal in enumerate(axes["signal"]):
+        factor, _, _ = model.lookup_glare(3.0, signal, np.array(axes["glare"]))
+        assert np.abs(fresh[i] / fresh[i, 0] - factor).max() < 0.3
+    assert fresh[1, 2] < 0.5 < fresh[0, 2]  # g 0.4 blanks the over-exposed pads, not the lab's
+
+
+def test_glare_only_takes_detections_away_and_more_in_brighter_light(model):
+    distance = np.array([1.0, 3.0, 6.0])
+    factor, x_extra, z_extra = model.lookup_glare(distance, 1.5, 0.0)
+    assert np.all(factor == 1.0) and np.all(x_extra == 0.0) and np.all(z_extra == 0.0)
+    g = np.linspace(0.0, 0.8, 9)
+    for signal in (1.0, 2.0):
+        factor = model.lookup_glare(3.0, signal, g)[0]
+        assert factor.max() <= 1.0 and factor[-1] < 0.2  # g 0.8: a pad's black cells blanked
+    assert model.lookup_glare(3.0, 2.0, 0.3)[0] < model.lookup_glare(3.0, 1.0, 0.3)[0] - 0.3
+
+
+def glaring_id(normal_yaw: float, bearing: float) -> int:
+    """The marker id whose mirror direction lies nearest the bearing (by the formation's own rule)."""
+    ids = np.arange(1, 180)
+    return int(ids[np.argmax(pad_glare(1.0, ids, normal_yaw, bearing, 1.0))])
+
+
+def test_the_simulators_camera_under_glare_draws_the_measured_loss(model):
+    count = 4000
+    bright = dataclasses.replace(BRIGHT.draw(np.random.default_rng(0)), glare=0.6)
+    cam = CAMERA_PRESETS["d435"]
+    markers, pose = camera_scene(3.0, count)  # the pad looks along -x at the robot: normal yaw pi
+    w = np.zeros(count)
+    v = np.full(count, C.LINEAR_SPEED_UNITS_S)
+    signal = bright.light * bright.gain * bright.exposure_ms / 25.0
+    distance = 3.0 * 612.4 / cam.focal_px
+    p_base = float(model.lookup(distance, 0.0, 0.0, signal, bright.gain)[0])
+    glaring = glaring_id(np.pi, np.pi)  # the camera is at bearing pi from the pad, on its normal
+    for marker_id in (glaring, 0):  # its mirror direction on the camera; 40 deg off
+        ids = np.full((1, count), marker_id, np.int16)
+        g = float(pad_glare(bright.glare, marker_id, np.pi, np.pi, 1.0))
+        sight = Sight.of([bright] * count, v, w, model)
+        _, _, visible, _ = see(cam, markers, pose, (), np.random.default_rng(1), sight=sight, ids=ids)
+        factor = float(model.lookup_glare(distance, signal, g)[0])
+        assert visible.mean() == pytest.approx(p_base * factor, abs=0.03)
+    assert g < 0.01 and visible.mean() > 0.9  # id 0 mirrors the lights 40 deg off the normal: no glare
+    g = float(pad_glare(bright.glare, glaring, np.pi, np.pi, 1.0))
+    assert g > 0.55 and model.lookup_glare(distance, signal, g)[0] < 0.5  # that one is mostly lost
+
+
+def test_without_glare_the_simulators_camera_draws_the_base_table_alone(model):
+    # Episodes without glare never consult the glare table: the draws are the base table's, from the
+    # same rng calls in the same order, as before the glare table existed.
+    count = 200
+    lab = dataclasses.replace(LAB.draw(np.random.default_rng(0)), glare=0.0)
+    cam = CAMERA_PRESETS["d435"]
+    sight = Sight.of([lab] * count, np.full(count, 0.5), np.full(count, 0.3), model)
+    assert sight.glare is None
+    x, z = np.full((1, count), 0.4), np.full((1, count), 4.0)
+    distance2, cos_view = x * x + z * z, np.full((1, count), 0.9)
+    found, x_seen, z_seen = sight.detect(cam.focal_px, x, z, distance2, cos_view, np.random.default_rng(5))
+    rng = np.random.default_rng(5)
+    blur = abs(0.3 * (1 + 0.1**2) + 0.5 * 0.4 / 16.0) * lab.exposure_s * cam.focal_px
+    p, x_std, z_std = model.lookup(np.sqrt(distance2) * 612.4 / cam.focal_px, np.degrees(np.arccos(0.9)),
+                                   blur, lab.light * lab.gain * lab.exposure_ms / 25.0, lab.gain)
+    assert np.array_equal(found, rng.random(p.shape) < p)
+    assert np.allclose(x_seen, x + x_std * rng.standard_normal(p.shape), atol=1e-6)
+    assert np.allclose(z_seen, z + z_std * rng.standard_normal(p.shape), atol=1e-6)
 
 
 def test_without_sight_the_camera_keeps_its_hard_limits():

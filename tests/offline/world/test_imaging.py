@@ -12,10 +12,13 @@ import pytest
 
 from offline.world.conditions import IDEAL_SAMPLE
 from offline.world.imaging.formation import (
+    GLARE_LOBE_DEG,
+    GLARE_SPREAD_DEG,
     INK_REFLECTANCE,
     SHOT_NOISE_VARIANCE,
     ImageFormation,
     blur_length_px,
+    pad_glare,
 )
 from offline.world.imaging.kernels import smear_kernel
 from offline.world.render import MarkerRenderer, Markers, Motion
@@ -144,6 +147,36 @@ def test_glare_brightens_a_pad_seen_from_its_mirror_direction_only():
     bearing = math.radians(180 - 40)
     pose = (2.0 + 1.5 * math.cos(bearing), 1.5 * math.sin(bearing), bearing - math.pi)
     assert (formation.render(renderer, pose).astype(int) - dull.render(renderer, pose)).max() > 50
+
+
+def test_pad_glare_peaks_at_its_mirror_direction_near_the_normal_and_goes_with_facing_squared():
+    bearings = np.radians(np.arange(-900, 901)) / 10.0  # -90..90 deg round a pad whose normal is 0
+    mirrors = []
+    for marker_id in (0, 7, 31, 150):
+        g = pad_glare(0.6, marker_id, 0.0, bearings, 1.0)
+        peak = int(np.argmax(g))
+        mirrors.append(math.degrees(bearings[peak]))
+        assert g[peak] == pytest.approx(0.6, rel=1e-4)  # seen from the mirror direction, face on
+        assert abs(mirrors[-1]) <= GLARE_SPREAD_DEG
+        off_lobe = np.abs(np.degrees(bearings) - mirrors[-1]) > 3 * GLARE_LOBE_DEG
+        assert g[off_lobe].max() < 0.6 * 0.012  # exp(-4.5): nothing three lobe widths off
+        at_peak = bearings[peak]
+        assert pad_glare(0.6, marker_id, 0.0, at_peak, 0.5) == pytest.approx(0.6 * 0.25, rel=1e-4)
+        assert pad_glare(0.6, marker_id, 0.0, at_peak, -0.5) == 0.0  # its back: no light off the face
+        assert pad_glare(0.0, marker_id, 0.0, at_peak, 1.0) == 0.0
+    assert len(set(np.round(mirrors))) == 4  # each marker mirrors the lights its own way
+
+
+def test_a_pads_glare_peaks_at_g_of_a_white_pads_light():
+    renderer = MarkerRenderer(one_marker(), D435_640X480)
+    formation = ImageFormation(sample(exposure_ms=12.0), D435_640X480)  # white pad: 122 grey levels
+    formation.noisy = False
+    grey = renderer.render_grey((0.0, 0.0, 0.0))
+    dull = formation.expose(grey, renderer, (0.0, 0.0, 0.0)).astype(int)
+    white = 255.0 * formation.scale
+    for g in (0.1, 0.5):
+        glared = formation.expose(grey, renderer, (0.0, 0.0, 0.0), glare=np.array([g])).astype(int)
+        assert (glared - dull).max() == pytest.approx(g * white, rel=0.05, abs=1.0)
 
 
 def test_ideal_conditions_give_the_renderers_frame():
