@@ -1,7 +1,7 @@
 """Measure the real detector on rendered frames: the simulator's measured detection model.
 
-    python benches/bench_detection_model.py [--frames 3] [--glare-frames 24] [--glare-only]
-                                            [--out docs/detection_model.json]
+    python benches/bench_detection_model.py [--frames 3] [--glare-frames 24] [--glare-id-frames 4]
+                                            [--glare-only] [--out docs/detection_model.json]
 
 For every cell of a grid over distance (track units), viewing angle (degrees between the marker's
 normal and the line of sight), horizontal blur length (px) and signal (light x gain x exposure over
@@ -21,7 +21,10 @@ each of three markers with random ids (the highlight's place on the pad is fixed
 angle drawn within GLARE_SPREAD_DEG (where the mirror directions, so the highlights, are). Each frame
 is rendered once and exposed at every g of the axis with the same noise, so a cell's difference from
 g = 0 is the glare's alone. Per cell: P(detect), the RMS x and z error, and the false detections (a
-wrong id or a z off the truth) per marker shown.
+wrong id or a z off the truth) per marker shown. Which pads glare blanks depends mostly on the id (the
+highlight's place and the pattern are fixed per id), so each id of a 90-pair track (0-180) is also
+shown alone at GLARE_ID_POINTS (signal, g) near the edge where pads are blanked, ``--glare-id-frames``
+frames each at random distances (1.5-6 units) and angles: its fraction detected ranks the ids.
 
 Writes the tables as JSON (docs/detection_model.json, what offline/world/imaging/detection_model.py
 loads) and a readable summary as Markdown beside it (docs/detection_model.md).
@@ -59,6 +62,8 @@ GLARE_AXES = {
     "signal": [0.25, 0.5, 0.71, 1.0, 1.41, 2.0, 2.83, 4.0],
     "glare": [0.0, 0.1, 0.2, 0.25, 0.3, 0.35, 0.4, 0.5, 0.6, 0.8],
 }
+GLARE_IDS = 181  # the ids of a 90-pair track, as build_detector's max_id
+GLARE_ID_POINTS = ((1.0, 0.5), (1.0, 0.6), (1.0, 0.8), (1.41, 0.4), (2.0, 0.25), (2.0, 0.3))  # (signal, g)
 HEIGHTS_UNITS = (0.1, 0.5, 0.6)  # the track's marker centre heights (the camera at 0.3)
 READ_NOISE = 2.0  # grey levels at gain 1 (docs/conditions.md)
 BEARINGS_DEG = (-17.0, 0.0, 17.0)
@@ -158,6 +163,30 @@ def measure_glare(axes: dict, frames: int, seed: int = 0) -> dict:
     return {"axes": axes, **_rates(shown, found, sx, sz), "false_per_marker": false_per_marker}
 
 
+def measure_glare_by_id(frames: int, seed: int = 0) -> list[float]:
+    """Per id 0..GLARE_IDS-1: the fraction of ``frames`` frames at each of GLARE_ID_POINTS in which the
+    detector finds it, alone at a random distance (1.5-6 units), bearing and viewing angle."""
+    detector = MarkerDetector(D435_640X480, max_id=GLARE_IDS - 1)
+    rng = np.random.default_rng(seed * 1_000_003 + 9_000_000)
+    found = np.zeros(GLARE_IDS)
+    samples = [dataclasses.replace(IDEAL_SAMPLE, name="measure", exposure_ms=REFERENCE_EXPOSURE_MS,
+                                   light=signal, read_noise=READ_NOISE) for signal, _ in GLARE_ID_POINTS]
+    formations = [ImageFormation(sample, D435_640X480, seed=n) for n, sample in enumerate(samples)]
+    for marker_id in range(GLARE_IDS):
+        for k in range(frames):
+            distance, bearing = rng.uniform(1.5, 6.0), math.radians(rng.uniform(-17.0, 17.0))
+            yaw = bearing + math.pi + math.radians(rng.uniform(-GLARE_SPREAD_DEG, GLARE_SPREAD_DEG))
+            markers = Markers(np.array([marker_id]), np.array([[distance * math.cos(bearing),
+                                                                distance * math.sin(bearing)]]),
+                              np.array([yaw]), np.array([float(rng.choice(in_frame_heights(distance)))]))
+            renderer = MarkerRenderer(markers, D435_640X480)
+            grey = renderer.render_grey((0.0, 0.0, 0.0))
+            for formation, (_, g) in zip(formations, GLARE_ID_POINTS, strict=True):
+                frame = formation.expose(grey, renderer, (0.0, 0.0, 0.0), marker_id * frames + k, glare=[g])
+                found[marker_id] += any(d.id == marker_id for d in detector.detect(frame))
+    return (found / (frames * len(GLARE_ID_POINTS))).round(4).tolist()
+
+
 def _rates(shown, found, sx, sz) -> dict:
     """P(detect) and the RMS x and z errors (NaN where nothing was detected) of a table's counts."""
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -227,7 +256,16 @@ def glare_markdown(glare: dict, head: str) -> str:
             for i, g in enumerate(axes["glare"]):
                 cells = ("-" if math.isnan(x) else fmt.format(x) for x in values[:, s, i])
                 out.append(f"| g {g:g} | " + " | ".join(cells) + " |\n")
-    return "".join(out)
+    by_id = np.array(glare["detected_by_id"])
+    points = ", ".join(f"({s:g}, {g:g})" for s, g in glare["id_points"])
+    out.append(f"\n### Fraction found by id under glare, at (signal, g) {points}\n\n"
+               f"All {len(by_id)} ids: mean {by_id.mean():.2f}, {np.mean(by_id < 0.1) * 100:.0f} % of them"
+               f" under 0.1, {np.mean(by_id > 0.9) * 100:.0f} % over 0.9. Ids 0-30 (the protocol's):\n\n")
+    for first in range(0, 31, 16):
+        ids = range(first, min(first + 16, 31))
+        out.append("| id | " + " | ".join(str(i) for i in ids) + " |\n|---|" + "---|" * len(ids) + "\n")
+        out.append("| found | " + " | ".join(f"{by_id[i]:.2f}" for i in ids) + " |\n\n")
+    return "".join(out).rstrip("\n") + "\n"
 
 
 HEADER = """# The measured detection model
@@ -250,11 +288,16 @@ A separate table by distance, signal and g, the glare highlight's peak as a frac
 light (offline/world/imaging/formation.py `pad_glare`: the episode's glare x facing^2 x the mirror
 lobe), at blur 0 and gain 1, the viewing angle drawn within 0-{angle:g} degrees (where the mirror
 directions are) and random ids (the highlight's place on the pad is fixed per id): {frames} frames
-per cell, each exposed at every g with the same noise, {markers} markers in all. The simulator
-combines it with the table above: P(detect) = P x min(P_glare(g) / P_glare(0), 1) (glare only takes
-detections away; where P_glare(0) is 0 the ratio is 1) and each error std = sqrt(std^2 + max(rms(g)^2
-- rms(0)^2, 0)), the glare table interpolated at the marker's distance, signal and g. False detections
-(a wrong id, or a z off the truth) are counted but not modelled.
+per cell, each exposed at every g with the same noise, {markers} markers in all.
+
+The simulator combines it with the table above: glare leaves the fraction P_glare(g) / P_glare(0) of
+the pads (at most 1: glare only takes detections away; 1 where P_glare(0) is 0) and each error std
+becomes sqrt(std^2 + max(rms(g)^2 - rms(0)^2, 0)), the glare table interpolated at the marker's
+distance, signal and g. Which pads glare takes is not drawn per frame: it is mostly a matter of the
+id (the highlight's place on the pad and the pattern are fixed per id), so each id is also measured
+alone near the edge where pads are blanked (the last table), and a pad is lost while its id's rank
+(the fraction of ids found more often) is not below that fraction. False detections (a wrong id, or
+a z off the truth) are counted but not modelled.
 """
 
 
@@ -263,6 +306,8 @@ def main() -> None:
     parser.add_argument("--frames", type=int, default=3, help="frames per cell (3 markers each, 1 nearer)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--glare-frames", type=int, default=24, help="frames per cell of the glare table")
+    parser.add_argument("--glare-id-frames", type=int, default=4,
+                        help="frames per id and point of the glare ranking of ids")
     parser.add_argument("--glare-only", action="store_true",
                         help="measure the glare table alone, keeping --out's base table")
     parser.add_argument("--out", default=str(ROOT / "docs" / "detection_model.json"))
@@ -280,7 +325,9 @@ def main() -> None:
                  "reference_exposure_ms": REFERENCE_EXPOSURE_MS, "intrinsics": "D435_640X480", **table}
     table["glare"] = {"frames_per_cell": args.glare_frames, "blur_px": 0.0, "gain": 1.0,
                       "viewing_angle_deg": [0.0, GLARE_SPREAD_DEG],
-                      **measure_glare(GLARE_AXES, args.glare_frames, args.seed)}
+                      **measure_glare(GLARE_AXES, args.glare_frames, args.seed),
+                      "id_frames": args.glare_id_frames, "id_points": GLARE_ID_POINTS,
+                      "detected_by_id": measure_glare_by_id(args.glare_id_frames, args.seed)}
     out.write_text(json.dumps(table, separators=(",", ":")) + "\n")
     out.with_suffix(".md").write_text(markdown(table))
     print(f"wrote {out} and {out.with_suffix('.md')} in {time.perf_counter() - start:.0f} s")

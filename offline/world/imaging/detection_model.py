@@ -13,8 +13,12 @@ is looked up at the distance where a marker has the same size in pixels.
 Glare has its own table by distance, signal and g (the highlight's peak as a fraction of a white
 pad's light, offline/world/imaging/formation.py pad_glare: the rule the image formation draws by).
 For a robot whose episode has glare, each candidate's g comes from its id, normal and bearing to the
-camera, and the glare table scales P(detect) by P_glare(g) / P_glare(0) (at most 1) and adds
-rms(g)^2 - rms(0)^2 (at least 0) to each error's variance (docs/detection_model.md).
+camera. The glare table gives the fraction of pads glare leaves, P_glare(g) / P_glare(0) (at most 1),
+and adds rms(g)^2 - rms(0)^2 (at least 0) to each error's variance. Which pads glare blanks is mostly
+a matter of the id (the highlight's place on the pad and the pattern are fixed per id), so it is not
+drawn per frame: the ids are ranked by how often the detector found each under glare, and a pad is
+lost while its id's rank (the fraction of ids found more often) is not below that fraction
+(docs/detection_model.md).
 """
 
 from __future__ import annotations
@@ -40,7 +44,7 @@ MISSING_ERROR_UNITS = 0.5  # the error std of a cell with no detection (it is ra
 
 class DetectionModel:
     """The measured tables: ``lookup`` gives P(detect) and the x and z error std (units), ``lookup_glare``
-    glare's factor on P(detect) and its extra x and z error std."""
+    the fraction of pads glare leaves and its extra x and z error std, ``glare_rank`` each id's rank."""
 
     def __init__(self, table: dict):
         try:
@@ -51,6 +55,7 @@ class DetectionModel:
             self.glare_axes = [np.asarray(glare["axes"][name], dtype=np.float64) for name in GLARE_AXES]
             glare_values = [np.asarray(glare[key], dtype=np.float64) for key in ("p_detect", "x_rms_units",
                                                                                  "z_rms_units")]
+            detected_by_id = np.asarray(glare["detected_by_id"], dtype=np.float64)
         except (KeyError, TypeError, ValueError) as exc:
             raise ConfigError(f"detection model table: missing or bad {exc}") from None
         for axes, table_values in ((self.axes, values), (self.glare_axes, glare_values)):
@@ -63,6 +68,10 @@ class DetectionModel:
         self.values = np.stack([values[0]] + [_fill_missing(v) for v in values[1:]], axis=-1)
         self._glare_grid = _log_grid(GLARE_AXES, self.glare_axes)
         self.glare_values = _glare_effect(*glare_values)
+        # The ids from the most often found under glare to the least (ties by id): rank = place / count.
+        order = np.lexsort((np.arange(len(detected_by_id)), -detected_by_id))
+        self._glare_rank = np.empty(len(order))
+        self._glare_rank[order] = np.arange(len(order)) / len(order)
         self.max_distance_units = float(self.axes[0][-1])
 
     @staticmethod
@@ -82,6 +91,12 @@ class DetectionModel:
     def lookup_glare(self, distance_units, signal, glare):
         """(factor on P(detect), extra x std, extra z std) for glare g at the given points."""
         return _interpolate(GLARE_AXES, self._glare_grid, self.glare_values, (distance_units, signal, glare))
+
+    def glare_rank(self, ids) -> np.ndarray:
+        """Each id's rank under glare in [0, 1): the fraction of measured ids the detector found more
+        often. An id beyond the measured ones (a track of more than 90 pairs) takes that of id mod their
+        count."""
+        return self._glare_rank[np.asarray(ids, dtype=np.int64) % len(self._glare_rank)]
 
 
 def _log_grid(names, axes) -> list[np.ndarray]:
@@ -110,8 +125,8 @@ def _interpolate(names, grid, values, coords):
 
 
 def _glare_effect(p, x_rms, z_rms) -> np.ndarray:
-    """The glare table's (distance, signal, g) counts as (factor on P(detect), extra x std, extra z
-    std): P(g) / P(0), at most 1 (glare only takes detections away) and 1 where P(0) is 0; the extra
+    """The glare table's (distance, signal, g) counts as (fraction of pads glare leaves, extra x std,
+    extra z std): P(g) / P(0), at most 1 (glare only takes detections away) and 1 where P(0) is 0; the extra
     std sqrt(rms(g)^2 - rms(0)^2), at least 0. A cell without detections takes the error at g = 0 from
     the nearest nearer distance (as the base table) and at g > 0 that of the next lower g."""
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -181,12 +196,13 @@ class Sight:
             blur = np.abs(blur_length_px(self.v_units_s, self.w_rad_s, self.exposure_s, focal_px, x,
                                          np.maximum(z, 1e-3)))
         p, x_std, z_std = self.model.lookup(distance, angle, blur, self.signal, self.gain)
-        if self.glare is not None:
+        found = rng.random(p.shape) < p
+        if self.glare is not None:  # glare blanks the same pads frame after frame: by id, not by a draw
             ids, normal_yaw, bearing = pads
             g = pad_glare(self.glare, ids, normal_yaw, bearing, np.nan_to_num(cos_view))
-            factor, x_extra, z_extra = self.model.lookup_glare(distance, self.signal, g)
-            p, x_std, z_std = p * factor, np.hypot(x_std, x_extra), np.hypot(z_std, z_extra)
-        found = rng.random(p.shape) < p
+            left, x_extra, z_extra = self.model.lookup_glare(distance, self.signal, g)
+            found &= self.model.glare_rank(ids) < left
+            x_std, z_std = np.hypot(x_std, x_extra), np.hypot(z_std, z_extra)
         x = x + x_std * rng.standard_normal(p.shape)
         z = z + z_std * rng.standard_normal(p.shape)
         return found, x.astype(np.float32), z.astype(np.float32)
