@@ -92,8 +92,8 @@ def see(cam: CameraModel, markers, pose: np.ndarray, occluder_offsets, rng: np.r
     and squared true distances, units. With ``sight`` (offline/world/imaging/detection_model.py Sight,
     under every condition but ideal) the measured detection model replaces the range, width and
     facing limits: each marker in the field of view, facing the camera and not hidden is detected
-    with its measured probability, with its measured x and z errors (and under glare, which needs
-    the markers' ``ids`` (K, R), those of the glare table for each pad's glare).
+    with its measured probability, with its measured x and z errors; a sight with glare also needs
+    the markers' ``ids`` (K, R) (each pad's glare depends on its id).
     Works on (K, R) arrays so that comparing each marker with its neighbours along the track slices
     whole contiguous rows.
     """

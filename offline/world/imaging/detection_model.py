@@ -89,7 +89,7 @@ class DetectionModel:
                             (distance_units, viewing_angle_deg, blur_px, signal, gain))
 
     def lookup_glare(self, distance_units, signal, glare):
-        """(factor on P(detect), extra x std, extra z std) for glare g at the given points."""
+        """(fraction of pads glare leaves, extra x std, extra z std) for glare g at the given points."""
         return _interpolate(GLARE_AXES, self._glare_grid, self.glare_values, (distance_units, signal, glare))
 
     def glare_rank(self, ids) -> np.ndarray:
