@@ -291,7 +291,8 @@ directions are) and random ids (the highlight's place on the pad is fixed per id
 per cell, each exposed at every g with the same noise, {markers} markers in all.
 
 The simulator combines it with the table above: glare leaves the fraction P_glare(g) / P_glare(0) of
-the pads (at most 1: glare only takes detections away; 1 where P_glare(0) is 0) and each error std
+the pads (at most 1 and never more than at a lower g: glare only takes pads away; 1 where P_glare(0)
+is 0) and each error std
 becomes sqrt(std^2 + max(rms(g)^2 - rms(0)^2, 0)), the glare table interpolated at the marker's
 distance, signal and g. Which pads glare takes is not drawn per frame: it is mostly a matter of the
 id (the highlight's place on the pad and the pattern are fixed per id), so each id is also measured

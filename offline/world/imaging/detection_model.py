@@ -13,12 +13,12 @@ is looked up at the distance where a marker has the same size in pixels.
 Glare has its own table by distance, signal and g (the highlight's peak as a fraction of a white
 pad's light, offline/world/imaging/formation.py pad_glare: the rule the image formation draws by).
 For a robot whose episode has glare, each candidate's g comes from its id, normal and bearing to the
-camera. The glare table gives the fraction of pads glare leaves, P_glare(g) / P_glare(0) (at most 1),
-and adds rms(g)^2 - rms(0)^2 (at least 0) to each error's variance. Which pads glare blanks is mostly
-a matter of the id (the highlight's place on the pad and the pattern are fixed per id), so it is not
-drawn per frame: the ids are ranked by how often the detector found each under glare, and a pad is
-lost while its id's rank (the fraction of ids found more often) is not below that fraction
-(docs/detection_model.md).
+camera. The glare table gives the fraction of pads glare leaves, P_glare(g) / P_glare(0) (at most 1,
+not rising with g), and adds rms(g)^2 - rms(0)^2 (at least 0) to each error's variance. Which pads
+glare blanks is mostly a matter of the id (the highlight's place on the pad and the pattern are fixed
+per id), so it is not drawn per frame: the ids are ranked by how often the detector found each under
+glare, and a pad is lost while its id's rank (the fraction of ids found more often) is not below
+that fraction (docs/detection_model.md).
 """
 
 from __future__ import annotations
@@ -126,11 +126,13 @@ def _interpolate(names, grid, values, coords):
 
 def _glare_effect(p, x_rms, z_rms) -> np.ndarray:
     """The glare table's (distance, signal, g) counts as (fraction of pads glare leaves, extra x std,
-    extra z std): P(g) / P(0), at most 1 (glare only takes detections away) and 1 where P(0) is 0; the extra
-    std sqrt(rms(g)^2 - rms(0)^2), at least 0. A cell without detections takes the error at g = 0 from
-    the nearest nearer distance (as the base table) and at g > 0 that of the next lower g."""
+    extra z std): P(g) / P(0), 1 where P(0) is 0, and never more than at a lower g (a brighter highlight
+    brings no pad back: the measurement's ups are its sampling noise); the extra std sqrt(rms(g)^2 -
+    rms(0)^2), at least 0. A cell without detections takes the error at g = 0 from the nearest nearer
+    distance (as the base table) and at g > 0 that of the next lower g."""
     with np.errstate(divide="ignore", invalid="ignore"):
-        factor = np.where(p[..., :1] > 0, np.minimum(p / p[..., :1], 1.0), 1.0)
+        ratio = np.where(p[..., :1] > 0, p / p[..., :1], 1.0)
+    left = np.minimum.accumulate(np.minimum(ratio, 1.0), axis=-1)
     extra = []
     for rms in (x_rms, z_rms):
         rms = rms.copy()
@@ -138,7 +140,7 @@ def _glare_effect(p, x_rms, z_rms) -> np.ndarray:
         for i in range(1, rms.shape[-1]):
             rms[..., i] = np.where(np.isnan(rms[..., i]), rms[..., i - 1], rms[..., i])
         extra.append(np.sqrt(np.maximum(rms**2 - rms[..., :1] ** 2, 0.0)))
-    return np.stack([factor, *extra], axis=-1)
+    return np.stack([left, *extra], axis=-1)
 
 
 def _fill_missing(values: np.ndarray) -> np.ndarray:
