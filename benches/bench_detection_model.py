@@ -163,16 +163,16 @@ def measure_glare(axes: dict, frames: int, seed: int = 0) -> dict:
     return {"axes": axes, **_rates(shown, found, sx, sz), "false_per_marker": false_per_marker}
 
 
-def measure_glare_by_id(frames: int, seed: int = 0) -> list[float]:
-    """Per id 0..GLARE_IDS-1: the fraction of ``frames`` frames at each of GLARE_ID_POINTS in which the
-    detector finds it, alone at a random distance (1.5-6 units), bearing and viewing angle."""
+def measure_glare_by_id(frames: int, seed: int = 0, ids=range(GLARE_IDS)) -> list[float]:
+    """Per id (0..GLARE_IDS-1 by default): the fraction of ``frames`` frames at each of GLARE_ID_POINTS
+    in which the detector finds it, alone at a random distance (1.5-6 units), bearing and viewing angle."""
     detector = MarkerDetector(D435_640X480, max_id=GLARE_IDS - 1)
     rng = np.random.default_rng(seed * 1_000_003 + 9_000_000)
-    found = np.zeros(GLARE_IDS)
+    found = np.zeros(len(ids))
     samples = [dataclasses.replace(IDEAL_SAMPLE, name="measure", exposure_ms=REFERENCE_EXPOSURE_MS,
                                    light=signal, read_noise=READ_NOISE) for signal, _ in GLARE_ID_POINTS]
     formations = [ImageFormation(sample, D435_640X480, seed=n) for n, sample in enumerate(samples)]
-    for marker_id in range(GLARE_IDS):
+    for n, marker_id in enumerate(ids):
         for k in range(frames):
             distance, bearing = rng.uniform(1.5, 6.0), math.radians(rng.uniform(-17.0, 17.0))
             yaw = bearing + math.pi + math.radians(rng.uniform(-GLARE_SPREAD_DEG, GLARE_SPREAD_DEG))
@@ -183,7 +183,7 @@ def measure_glare_by_id(frames: int, seed: int = 0) -> list[float]:
             grey = renderer.render_grey((0.0, 0.0, 0.0))
             for formation, (_, g) in zip(formations, GLARE_ID_POINTS, strict=True):
                 frame = formation.expose(grey, renderer, (0.0, 0.0, 0.0), marker_id * frames + k, glare=[g])
-                found[marker_id] += any(d.id == marker_id for d in detector.detect(frame))
+                found[n] += any(d.id == marker_id for d in detector.detect(frame))
     return (found / (frames * len(GLARE_ID_POINTS))).round(4).tolist()
 
 

@@ -107,6 +107,17 @@ def test_a_fresh_glare_measurement_agrees_with_the_glare_table(model):
     assert fresh[1, 2] < 0.5 < fresh[0, 2]  # g 0.4 blanks the over-exposed pads, not the lab's
 
 
+def test_a_fresh_measurement_ranks_ids_under_glare_as_the_table_does():
+    # The three ids the table found most often under glare and the three it found least, measured again
+    # with another seed: each of the first still found more often than each of the last.
+    bench = load_bench()
+    measured = np.array(json.loads(TABLE_PATH.read_text())["glare"]["detected_by_id"])
+    order = np.argsort(measured, kind="stable")
+    ids = [*order[-3:], *order[:3]]
+    fresh = np.array(bench.measure_glare_by_id(frames=2, seed=99, ids=ids))
+    assert fresh[:3].min() > fresh[3:].max()
+
+
 def test_glare_only_takes_detections_away_and_more_in_brighter_light(model):
     distance = np.array([1.0, 3.0, 6.0])
     factor, x_extra, z_extra = model.lookup_glare(distance, 1.5, 0.0)
