@@ -294,11 +294,13 @@ The simulator combines it with the table above: glare leaves the fraction P_glar
 the pads (at most 1 and never more than at a lower g: glare only takes pads away; 1 where P_glare(0)
 is 0) and each error std
 becomes sqrt(std^2 + max(rms(g)^2 - rms(0)^2, 0)), the glare table interpolated at the marker's
-distance, signal and g. Which pads glare takes is not drawn per frame: it is mostly a matter of the
-id (the highlight's place on the pad and the pattern are fixed per id), so each id is also measured
-alone near the edge where pads are blanked (the last table), and a pad is lost while its id's rank
-(the fraction of ids found more often) is not below that fraction. False detections (a wrong id, or
-a z off the truth) are counted but not modelled.
+distance, signal and g. Which pads glare takes is not drawn per frame: near the edge where pads are
+blanked the detector finds a given pad in nearly every frame or in nearly none (the last table: each
+id measured alone; the highlight's place on the pad is fixed), so each episode of the simulator ranks
+its pads at random (`pad_rank`: id x the golden ratio plus a shift drawn per episode, modulo 1) and a
+pad is lost while its rank is not below that fraction, the same pads for the whole episode. Which
+pads a room blanks is chance and not this renderer's ids. False detections (a wrong id, or a z off the
+truth) are counted but not modelled.
 """
 
 

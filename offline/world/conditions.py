@@ -203,6 +203,7 @@ class Dynamics:
         self.gain = np.full(n, IDEAL_SAMPLE.gain)
         self.light = np.full(n, IDEAL_SAMPLE.light)
         self.glare = np.full(n, IDEAL_SAMPLE.glare)
+        self.glare_shift = np.zeros(n)  # each episode's ranking of its pads under glare (pad_rank)
 
     def start_episodes(self, rows: np.ndarray, pose: np.ndarray, rng: np.random.Generator) -> None:
         """New episodes for robots rows (already at their starts): a fresh sample each, at rest."""
@@ -214,6 +215,8 @@ class Dynamics:
             self.gain[row] = sample.gain
             self.light[row] = sample.light
             self.glare[row] = sample.glare
+            if sample.glare > 0:  # drawn only with glare: the other conditions' draws stay as they are
+                self.glare_shift[row] = rng.random()
         self.v_m_s[rows] = 0.0
         self.w_rad_s[rows] = 0.0
         self.capture_pose[rows] = pose[rows]
@@ -228,7 +231,8 @@ class Dynamics:
         if not (exposure_ms > 0).any():
             return None  # an ideal camera (no exposure modelled): the geometric limits, as in the ideal world
         return Sight.of_arrays(exposure_ms, self.gain[rows], self.light[rows],
-                               self.v_m_s[rows] / C.UNIT_LENGTH_M, self.w_rad_s[rows], glare=self.glare[rows])
+                               self.v_m_s[rows] / C.UNIT_LENGTH_M, self.w_rad_s[rows], glare=self.glare[rows],
+                               glare_shift=self.glare_shift[rows])
 
     def move(self, pose: np.ndarray, w_rad_s: np.ndarray, moving: np.ndarray | None = None,
              v_units_s: np.ndarray | None = None) -> None:

@@ -14,11 +14,12 @@ Glare has its own table by distance, signal and g (the highlight's peak as a fra
 pad's light, offline/world/imaging/formation.py pad_glare: the rule the image formation draws by).
 For a robot whose episode has glare, each candidate's g comes from its id, normal and bearing to the
 camera. The glare table gives the fraction of pads glare leaves, P_glare(g) / P_glare(0) (at most 1,
-not rising with g), and adds rms(g)^2 - rms(0)^2 (at least 0) to each error's variance. Which pads
-glare blanks is mostly a matter of the id (the highlight's place on the pad and the pattern are fixed
-per id), so it is not drawn per frame: the ids are ranked by how often the detector found each under
-glare, and a pad is lost while its id's rank (the fraction of ids found more often) is not below
-that fraction (docs/detection_model.md).
+not rising with g), and adds rms(g)^2 - rms(0)^2 (at least 0) to each error's variance. The detector finds a
+glared pad in nearly every frame or in nearly none (the highlight's place on a pad is fixed, and so is
+the light that makes it: docs/detection_model.md, by id), so the loss is not drawn per frame: each
+robot's episode ranks its pads at random (a rank in [0, 1) per id, :func:`pad_rank`), and a pad is
+lost while its rank is not below that fraction. Which pads a room's lamps blank is chance; that the
+same ones stay blank for the whole episode is what makes glare lose a pair.
 """
 
 from __future__ import annotations
@@ -40,11 +41,12 @@ GLARE_AXES = ("distance_units", "signal", "glare")
 LOG_AXES = ("signal", "gain")
 MEASURED_FOCAL_PX = 612.4  # the D435_640X480 calibration the table was measured with
 MISSING_ERROR_UNITS = 0.5  # the error std of a cell with no detection (it is rarely drawn)
+GOLDEN_RATIO_FRACTION = 0.6180339887498949
 
 
 class DetectionModel:
     """The measured tables: ``lookup`` gives P(detect) and the x and z error std (units), ``lookup_glare``
-    the fraction of pads glare leaves and its extra x and z error std, ``glare_rank`` each id's rank."""
+    the fraction of pads glare leaves and its extra x and z error std."""
 
     def __init__(self, table: dict):
         try:
@@ -55,7 +57,6 @@ class DetectionModel:
             self.glare_axes = [np.asarray(glare["axes"][name], dtype=np.float64) for name in GLARE_AXES]
             glare_values = [np.asarray(glare[key], dtype=np.float64) for key in ("p_detect", "x_rms_units",
                                                                                  "z_rms_units")]
-            detected_by_id = np.asarray(glare["detected_by_id"], dtype=np.float64)
         except (KeyError, TypeError, ValueError) as exc:
             raise ConfigError(f"detection model table: missing or bad {exc}") from None
         for axes, table_values in ((self.axes, values), (self.glare_axes, glare_values)):
@@ -68,10 +69,6 @@ class DetectionModel:
         self.values = np.stack([values[0]] + [_fill_missing(v) for v in values[1:]], axis=-1)
         self._glare_grid = _log_grid(GLARE_AXES, self.glare_axes)
         self.glare_values = _glare_effect(*glare_values)
-        # The ids from the most often found under glare to the least (ties by id): rank = place / count.
-        order = np.lexsort((np.arange(len(detected_by_id)), -detected_by_id))
-        self._glare_rank = np.empty(len(order))
-        self._glare_rank[order] = np.arange(len(order)) / len(order)
         self.max_distance_units = float(self.axes[0][-1])
 
     @staticmethod
@@ -92,11 +89,12 @@ class DetectionModel:
         """(fraction of pads glare leaves, extra x std, extra z std) for glare g at the given points."""
         return _interpolate(GLARE_AXES, self._glare_grid, self.glare_values, (distance_units, signal, glare))
 
-    def glare_rank(self, ids) -> np.ndarray:
-        """Each id's rank under glare in [0, 1): the fraction of measured ids the detector found more
-        often. An id beyond the measured ones (a track of more than 90 pairs) takes that of id mod their
-        count."""
-        return self._glare_rank[np.asarray(ids, dtype=np.int64) % len(self._glare_rank)]
+
+def pad_rank(ids, shift) -> np.ndarray:
+    """Each pad's rank under glare in [0, 1) for an episode's ``shift`` (uniform in [0, 1), drawn per
+    episode): the fractional part of id x the golden ratio plus the shift, so that over episodes every
+    pad's rank is uniform and the pads of one stretch of track are spread over the ranks."""
+    return np.modf(np.asarray(ids, dtype=np.float64) * GOLDEN_RATIO_FRACTION + shift)[0]
 
 
 def _log_grid(names, axes) -> list[np.ndarray]:
@@ -155,8 +153,9 @@ def _fill_missing(values: np.ndarray) -> np.ndarray:
 @dataclass(frozen=True)
 class Sight:
     """What the simulator's camera needs besides geometry, per robot (R,) this step: its motion and
-    its episode's exposure and signal (light x gain x exposure / REFERENCE_EXPOSURE_MS), gain and glare
-    (None when no robot's episode has any: the glare table is not consulted)."""
+    its episode's exposure and signal (light x gain x exposure / REFERENCE_EXPOSURE_MS), gain, glare
+    (None when no robot's episode has any: the glare table is not consulted) and the shift of its
+    pads' ranks under glare (:func:`pad_rank`)."""
 
     model: DetectionModel
     v_units_s: np.ndarray
@@ -165,24 +164,27 @@ class Sight:
     signal: np.ndarray
     gain: np.ndarray
     glare: np.ndarray | None = None
+    glare_shift: np.ndarray | float = 0.0
 
     @classmethod
-    def of(cls, samples, v_units_s, w_rad_s, model: DetectionModel | None = None) -> Sight:
+    def of(cls, samples, v_units_s, w_rad_s, model: DetectionModel | None = None,
+           glare_shift=0.0) -> Sight:
         """From each robot's ConditionSample (offline/world/conditions.py) and its (v, w) this step."""
         exposure_ms, gain, light, glare = (np.array([getattr(s, name) for s in samples], dtype=np.float64)
                                            for name in ("exposure_ms", "gain", "light", "glare"))
-        return cls.of_arrays(exposure_ms, gain, light, v_units_s, w_rad_s, model, glare)
+        return cls.of_arrays(exposure_ms, gain, light, v_units_s, w_rad_s, model, glare, glare_shift)
 
     @classmethod
     def of_arrays(cls, exposure_ms, gain, light, v_units_s, w_rad_s,
-                  model: DetectionModel | None = None, glare=None) -> Sight:
-        """From per-robot (R,) arrays of the samples' exposure (ms), gain, light and glare, and (v, w)."""
+                  model: DetectionModel | None = None, glare=None, glare_shift=0.0) -> Sight:
+        """From per-robot (R,) arrays of the samples' exposure (ms), gain, light and glare, (v, w), and
+        the episodes' shifts of the pads' ranks under glare."""
         exposure_ms = np.asarray(exposure_ms, dtype=np.float64)
         glare = None if glare is None or not np.any(np.asarray(glare) > 0) else np.asarray(glare, np.float64)
         return cls(model or DetectionModel.load(), np.asarray(v_units_s, dtype=np.float64),
                    np.asarray(w_rad_s, dtype=np.float64), exposure_ms / 1000.0,
                    light * gain * exposure_ms / REFERENCE_EXPOSURE_MS, np.asarray(gain, dtype=np.float64),
-                   glare)
+                   glare, np.asarray(glare_shift, dtype=np.float64))
 
     def detect(self, focal_px: float, x, z, distance2, cos_view, rng: np.random.Generator, pads=None):
         """Which of the (K, R) candidates the detector finds, and their noisy x, z (units).
@@ -199,11 +201,11 @@ class Sight:
                                          np.maximum(z, 1e-3)))
         p, x_std, z_std = self.model.lookup(distance, angle, blur, self.signal, self.gain)
         found = rng.random(p.shape) < p
-        if self.glare is not None:  # glare blanks the same pads frame after frame: by id, not by a draw
+        if self.glare is not None:  # glare blanks the same pads frame after frame: by rank, not by a draw
             ids, normal_yaw, bearing = pads
             g = pad_glare(self.glare, ids, normal_yaw, bearing, np.nan_to_num(cos_view))
             left, x_extra, z_extra = self.model.lookup_glare(distance, self.signal, g)
-            found &= self.model.glare_rank(ids) < left
+            found &= pad_rank(ids, self.glare_shift) < left
             x_std, z_std = np.hypot(x_std, x_extra), np.hypot(z_std, z_extra)
         x = x + x_std * rng.standard_normal(p.shape)
         z = z + z_std * rng.standard_normal(p.shape)

@@ -14,7 +14,7 @@ import pytest
 
 from offline.world.camera import CAMERA_PRESETS, see
 from offline.world.conditions import BRIGHT, IDEAL_SAMPLE, LAB
-from offline.world.imaging.detection_model import AXES, TABLE_PATH, DetectionModel, Sight
+from offline.world.imaging.detection_model import AXES, TABLE_PATH, DetectionModel, Sight, pad_rank
 from offline.world.imaging.formation import pad_glare
 from onboard import contract as C
 from onboard.camera.intrinsics import D435_640X480
@@ -152,22 +152,24 @@ def test_the_simulators_camera_under_glare_draws_the_measured_loss(model):
         sight = Sight.of([bright] * count, v, w, model)
         _, _, visible, _ = see(cam, markers, pose, (), np.random.default_rng(1), sight=sight, ids=ids)
         left = float(model.lookup_glare(distance, signal, g)[0])
-        kept = bool(model.glare_rank(marker_id) < left)  # a pad glare takes, it takes every frame
+        kept = bool(pad_rank(marker_id, 0.0) < left)  # a pad glare takes, it takes every frame
         assert visible.mean() == pytest.approx(p_base * kept, abs=0.03)
     assert g < 0.01 and visible.mean() > 0.9  # id 0 mirrors the lights 40 deg off the normal: no glare
     g = float(pad_glare(bright.glare, glaring, np.pi, np.pi, 1.0))
     assert g > 0.55 and model.lookup_glare(distance, signal, g)[0] < 0.5  # most ids would be lost
 
 
-def test_glare_takes_the_measured_fraction_of_pads_the_least_robust_ids_every_frame(model):
-    # Every id seen face on from its mirror direction (g = the episode's glare) at 3 units, 20 robots an id.
+def test_glare_takes_the_measured_fraction_of_pads_the_same_ones_every_frame_of_an_episode(model):
+    # Every id seen face on from its mirror direction (g = the episode's glare) at 3 units, by 20 robots
+    # whose episodes rank the pads differently (their shifts).
     ids = np.repeat(np.arange(181), 20)[None, :]
     bearings = np.radians(np.arange(-450, 451) / 10.0)[:, None]
     mirror = bearings[np.argmax(pad_glare(1.0, ids[:, ::20], 0.0, bearings, 1.0), axis=0)].reshape(-1)
     pads = (ids, np.zeros(ids.shape), np.repeat(mirror, 20)[None, :])
     count = ids.shape[1]
+    shift = np.tile(np.random.default_rng(3).random(20), 181)
     bright = dataclasses.replace(BRIGHT.draw(np.random.default_rng(0)), glare=0.5)
-    sight = Sight.of([bright] * count, np.zeros(count), np.zeros(count), model)
+    sight = Sight.of([bright] * count, np.zeros(count), np.zeros(count), model, glare_shift=shift)
     x, z, one = np.zeros((1, count)), np.full((1, count), 3.0), np.ones((1, count))
     cam = CAMERA_PRESETS["d435"]
     first, _, _ = sight.detect(cam.focal_px, x, z, 9.0 * one, one, np.random.default_rng(1), pads)
@@ -177,11 +179,11 @@ def test_glare_takes_the_measured_fraction_of_pads_the_least_robust_ids_every_fr
     left = float(model.lookup_glare(distance, signal, 0.5)[0])
     assert 0.1 < left < 0.9  # the edge: glare takes some pads, leaves others
     assert first.mean() == pytest.approx(p_base * left, abs=0.03)
-    lost = ~first.reshape(181, 20).any(axis=1)
-    assert np.array_equal(lost, ~again.reshape(181, 20).any(axis=1))  # the same pads, whatever the draw
-    assert np.array_equal(lost, model.glare_rank(np.arange(181)) >= left)
-    measured = np.array(json.loads(TABLE_PATH.read_text())["glare"]["detected_by_id"])
-    assert measured[lost].max() <= measured[~lost].min()  # those the detector found least under glare
+    lost = pad_rank(ids, shift) >= left
+    assert not (first & lost).any() and not (again & lost).any()  # the same pads, whatever the draw
+    by_episode = lost.reshape(181, 20)
+    assert by_episode.any(axis=1).mean() > 0.9  # over episodes glare takes nearly every pad some time
+    assert not np.all(by_episode == by_episode[:, :1])  # another episode, other pads
 
 
 def test_without_glare_the_simulators_camera_draws_the_base_table_alone(model):
