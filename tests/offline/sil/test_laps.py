@@ -42,18 +42,21 @@ def test_a_racing_file_drives_the_base_at_its_speed_through_the_limiter_and_laps
 
 
 @pytest.mark.parametrize(
-    "policy, spec, start, conditions",
+    "policy, spec, start, conditions, noise",
     [
-        ("pursuit-race", "left", "R", "ideal"),
-        ("pursuit", "right", "L", "ideal"),
-        ("pursuit-race", "0x8", "C", "lab"),
+        ("pursuit-race", "left", "R", "ideal", False),
+        ("pursuit", "right", "L", "ideal", False),
+        ("pursuit-race", "0x8", "C", "lab", False),
+        ("pursuit-race", "0x8", "C", "ideal", True),
     ],
 )
 def test_the_field_logs_lap_time_is_within_the_bound_of_the_true_one(
-    tmp_path, policy, spec, start, conditions
+    tmp_path, policy, spec, start, conditions, noise
 ):
-    """On turns, and under lab's camera latency (a frame shows the robot 76 ms before its tick)."""
-    result = run_once(policy, spec, start, log_dir=tmp_path, finish="line", conditions=conditions)
+    """On turns, under lab's camera latency (a frame shows the robot 76 ms before its tick), and on a
+    noisy track (the finish marker moved and turned)."""
+    result = run_once(policy, spec, start, log_dir=tmp_path, finish="line", conditions=conditions,
+                      noise=noise, seed=3)
     assert result.finished and result.lap_time_s is not None
     assert abs(result.lap_time_error_s) <= LAP_ESTIMATE_BOUND_S
     assert result.avg_speed_estimate_m_s == pytest.approx(result.avg_speed_m_s, rel=0.01)
