@@ -41,8 +41,8 @@ VARIANTS = {
 def without_blur():
     original = detection_model.Sight.of_arrays.__func__
 
-    def still(cls, exposure_ms, gain, light, v_units_s, w_rad_s, model=None, glare=None):
-        return original(cls, exposure_ms, gain, light, 0.0 * v_units_s, 0.0 * w_rad_s, model, glare)
+    def still(cls, exposure_ms, gain, light, v_units_s, w_rad_s, *rest, **options):
+        return original(cls, exposure_ms, gain, light, 0.0 * v_units_s, 0.0 * w_rad_s, *rest, **options)
 
     with mock.patch.object(detection_model.Sight, "of_arrays", classmethod(still)):
         yield
