@@ -7,9 +7,10 @@ learning reward of a step, and the validation score that chooses a racing policy
   progress_weight * the centre-line arc length gained in the step (info["progress_units"], units) -
   smoothness_penalty * |a - a_prev| (summed over steering and speed; 0 on an episode's first step) -
   failure_penalty on a crash or a loss. The paper's term rewards heading for the pair in view per step,
-  whatever the speed (with bootstrap_on_finish a faster lap loses none of it); the progress term is what
-  pays for speed. The progress and the deviation of the centring term are privileged: the simulator
-  knows them, the policy never sees them.
+  whatever the speed, so standing facing a pair to the truncation outearns a lap; with heading_per_speed
+  it is scaled by the commanded speed's share of the cap, (a1 + 1) / 2, and pays per unit of distance
+  driven toward the pair instead. The progress term is what pays for speed. The progress and the
+  deviation of the centring term are privileged: the simulator knows them, the policy never sees them.
 - validate_race: the greedy policy on the validation groups (validation.py VALIDATION_GROUPS) run to
   the finish line; score = mean over the groups of finish % x (average speed of the finished runs /
   the Kobuki's 0.7 m/s cap): 100 is every run finished at the cap. A race counts a run that does not
@@ -38,6 +39,9 @@ def check_racing_settings(algo: str, config: TrainingSettings) -> None:
     if config.action not in ACTIONS or config.reward not in REWARDS or config.finish not in ("seen", "line"):
         raise ConfigError(f"action {config.action!r}, reward {config.reward!r}, finish {config.finish!r}: "
                           f"expected action in {ACTIONS}, reward in {REWARDS}, finish seen or line")
+    if config.heading_per_speed and not (config.action == "race" and config.reward == "race"):
+        raise ConfigError("heading_per_speed scales the heading term by the learned speed: it needs "
+                          "action 'race' and reward 'race'")
     if config.action == "race" and algo != "td3":
         raise ConfigError(f"racing actions (steering and speed) are continuous: td3 only, not {algo}")
 
@@ -71,9 +75,12 @@ def learning_reward(config: TrainingSettings, rewards: np.ndarray, info: dict, w
                     actions: np.ndarray, memory: ActionMemory, done: np.ndarray) -> np.ndarray:
     """The reward the agent learns from for one step of a simulator of track width `width` (units)."""
     offset = info["deviation"] / (0.5 * width)  # 1 = at the edge
-    paper = config.reward_scale * rewards - config.centre_penalty * offset**2
+    heading = config.reward_scale * rewards
     if config.reward == "paper":
-        return paper
+        return heading - config.centre_penalty * offset**2
+    if config.heading_per_speed:
+        heading = heading * (np.clip(np.asarray(actions)[:, 1], -1.0, 1.0) + 1.0) / 2.0
+    paper = heading - config.centre_penalty * offset**2
     failed = info["crashed"] | info["lost"]
     change = memory.change(actions, done)
     return (paper + config.progress_weight * info["progress_units"] - config.smoothness_penalty * change

@@ -2,7 +2,9 @@
 
 TrainingSettings.tracks chooses: "paper" is one simulator of the paper's training (every robot drives
 two random paper segments per episode); "randomised" splits the robots over eight simulators that
-each change a few things at a time (tracks, camera, detection noise, dropout, width).
+each change a few things at a time (tracks, camera, detection noise, dropout, width); "racing" is
+"randomised" with two more groups of tight bends (inner radii 4-6), where a racing policy must learn
+to slow down.
 """
 
 from __future__ import annotations
@@ -68,12 +70,22 @@ RANDOMISED_GROUPS = (
 )
 
 
+# The "racing" set-up's added groups, all of random_tight_specs tracks (drawn from their own generator,
+# so the randomised groups' tracks are those of "randomised" for the same seed).
+TIGHT_GROUPS = (
+    (0.125, "tight", "paper", 0.0, 0.0, 2.0),
+    (0.125, "tight", "d435", 0.03, 0.1, 1.75),
+)
+TRACK_SETUPS = ("paper", "randomised", "racing")
+
+
 def make_training_sims(config: TrainingSettings, noise: bool, seed: int,
                        conditions: str = "ideal") -> list[BatchSim]:
     """The simulators of a run: BatchSims (auto-reset on) whose robots together are config.num_envs.
 
     "paper": one simulator of the paper's training (two random paper segments per episode).
-    "randomised": the robots split over RANDOMISED_GROUPS. `noise` turns on track noise (marker
+    "randomised": the robots split over RANDOMISED_GROUPS; "racing": over RANDOMISED_GROUPS and
+    TIGHT_GROUPS, in proportion to their shares. `noise` turns on track noise (marker
     positions and angles displaced per episode) everywhere; `conditions` names the world conditions of
     every simulator (offline/world/conditions.py); config.finish is their finish rule.
     """
@@ -81,21 +93,26 @@ def make_training_sims(config: TrainingSettings, noise: bool, seed: int,
                   finish=config.finish)
     if config.tracks == "paper":
         return [BatchSim(config.num_envs, camera=config.camera, seed=seed, **common)]
-    if config.tracks != "randomised":
-        raise ConfigError(f"unknown training track set-up {config.tracks!r} (expected paper or randomised)")
-    rng = np.random.default_rng(seed)
-    counts = [int(share * config.num_envs) for share, *_ in RANDOMISED_GROUPS]  # rounded down: never too many
+    if config.tracks not in TRACK_SETUPS:
+        raise ConfigError(f"unknown training track set-up {config.tracks!r} (expected one of {TRACK_SETUPS})")
+    groups = RANDOMISED_GROUPS + (TIGHT_GROUPS if config.tracks == "racing" else ())
+    total_share = sum(share for share, *_ in groups)
+    rng, tight_rng = np.random.default_rng(seed), np.random.default_rng([seed, 1])
+    counts = [int(share / total_share * config.num_envs) for share, *_ in groups]  # rounded down
     counts[0] += config.num_envs - sum(counts)
     sims = []
     for i, (count, (_, tracks, camera, noise_per_unit, dropout, width)) in enumerate(
-        zip(counts, RANDOMISED_GROUPS, strict=True)
+        zip(counts, groups, strict=True)
     ):
         if count <= 0:
             continue
         model = replace(camera_model(camera), noise_per_unit=noise_per_unit, dropout=dropout)
-        # Every group draws both track lists, whichever it uses: a seed's tracks depend on that order.
-        specs = {"paper": None, "other": random_track_specs(rng, 300),
-                 "mixed": [*TWO_SEGMENT_SPECS, *random_track_specs(rng, 169)]}[tracks]
+        # Every randomised group draws both track lists, whichever it uses: a seed's tracks depend on it.
+        if tracks == "tight":
+            specs = random_tight_specs(tight_rng, 300)
+        else:
+            specs = {"paper": None, "other": random_track_specs(rng, 300),
+                     "mixed": [*TWO_SEGMENT_SPECS, *random_track_specs(rng, 169)]}[tracks]
         sims.append(BatchSim(count, tracks=specs, track_assignment="random", camera=model, width=width,
                              seed=seed + 1000 * i, **common))
     return sims

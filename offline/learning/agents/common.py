@@ -29,7 +29,7 @@ class TrainingSettings:
     max_steps: int = C.MAX_EPISODE_STEPS  # truncation of one episode, steps
     # Training tracks. "paper": every robot drives two random segments per episode (the paper).
     # "randomised": robots are split into groups with other radii, angles, widths, cameras, detection
-    # noise and dropout (see offline/learning/training_tracks.py).
+    # noise and dropout; "racing": those and groups of tight bends (offline/learning/training_tracks.py).
     tracks: str = "paper"
     camera: str = "paper"  # camera preset of the "paper" track set-up
     obs_scaling: bool = False  # scale the raw observation inside the network (the export keeps raw obs)
@@ -46,9 +46,12 @@ class TrainingSettings:
     # above plus progress_weight * the centre-line arc length gained in the step (units; privileged, as
     # the deviation) - smoothness_penalty * |a - a_prev| (summed over the action's columns) -
     # failure_penalty on a crash or a loss; "paper": the paper's learning reward alone.
+    # heading_per_speed (reward "race"): the paper's term times the commanded speed's share of the cap,
+    # so it pays per unit of distance driven toward the pair, not per step (standing earns nothing).
     action: str = "steer"
     finish: str = "seen"
     reward: str = "paper"
+    heading_per_speed: bool = False
     progress_weight: float = 1.0
     smoothness_penalty: float = 0.0
     failure_penalty: float = 0.0

@@ -4,6 +4,7 @@ export as a contract-version-2 policy and that policy driving the simulator."""
 from __future__ import annotations
 
 import csv
+from dataclasses import replace
 
 import numpy as np
 import onnxruntime as ort
@@ -40,6 +41,7 @@ def race_run(tmp_path_factory):
 
 def test_the_race_preset_races_and_the_others_are_unchanged():
     assert (RACE.action, RACE.finish, RACE.reward, RACE.mirror_symmetric) == ("race", "line", "race", True)
+    assert RACE.heading_per_speed and RACE.tracks == "racing"
     for algo in ("td3", "dqn"):
         for name in ("paper", "fast"):
             preset = ALGORITHMS[algo].presets[name]
@@ -61,7 +63,7 @@ def test_the_racing_actor_mirrors_steering_odd_and_speed_even():
 
 
 def test_the_racing_reward_is_the_papers_plus_progress_less_the_change_of_action_and_failures():
-    config = RACE
+    config = replace(RACE, heading_per_speed=False)
     info = {"progress_units": np.array([0.15, 0.10, 0.05]), "crashed": np.array([False, True, False]),
             "lost": np.array([False, False, True]), "deviation": np.array([0.0, 0.5, 1.0])}
     paper_rewards = np.array([10.0, 5.0, 0.0])
@@ -80,6 +82,21 @@ def test_the_racing_reward_is_the_papers_plus_progress_less_the_change_of_action
     np.testing.assert_allclose(steering, fast.reward_scale * paper_rewards - fast.centre_penalty * np.array(
         [0.0, 0.25, 1.0]))
     assert config.progress_weight > 0 and config.smoothness_penalty > 0 and config.failure_penalty > 0
+
+
+def test_the_heading_term_per_speed_pays_nothing_to_a_robot_that_stands():
+    info = {"progress_units": np.zeros(3), "crashed": np.zeros(3, bool), "lost": np.zeros(3, bool),
+            "deviation": np.zeros(3)}
+    facing = np.full(3, 10.0)  # the paper's best reward: heading straight for the pair
+    actions = np.array([[0.0, -1.0], [0.0, 0.0], [0.0, 1.0]])  # standing, half the cap, the cap
+    per_step = learning_reward(replace(RACE, heading_per_speed=False), facing, info, 2.0, actions,
+                               ActionMemory(), np.zeros(3, bool))
+    per_speed = learning_reward(RACE, facing, info, 2.0, actions, ActionMemory(), np.zeros(3, bool))
+    np.testing.assert_allclose(per_step, RACE.reward_scale * 10.0)
+    np.testing.assert_allclose(per_speed, RACE.reward_scale * 10.0 * np.array([0.0, 0.5, 1.0]))
+    with pytest.raises(ConfigError, match="heading_per_speed"):
+        steering = replace(ALGORITHMS["td3"].presets["fast"], heading_per_speed=True)
+        racing.check_racing_settings("td3", steering)
 
 
 class Straight:

@@ -10,6 +10,7 @@ import pytest
 from offline.learning.agents import ALGORITHMS
 from offline.learning.training_tracks import (
     RANDOMISED_GROUPS,
+    TIGHT_GROUPS,
     make_training_sims,
     random_chain_specs,
     random_track_specs,
@@ -41,6 +42,20 @@ def test_randomised_tracks_split_the_robots_over_the_groups(num_envs):
     assert sum(sim.num_envs for sim in sims) == num_envs
     if num_envs == 64:
         assert len(sims) == len(RANDOMISED_GROUPS) and {sim.width for sim in sims} == {1.5, 1.75, 2.0, 2.5}
+
+
+def test_the_racing_set_up_adds_tight_bends_and_keeps_the_randomised_groups_tracks():
+    fast = replace(ALGORITHMS["td3"].presets["fast"], num_envs=80)
+    randomised = make_training_sims(fast, noise=False, seed=3)
+    racing = make_training_sims(replace(fast, tracks="racing"), noise=False, seed=3)
+    assert len(racing) == len(RANDOMISED_GROUPS) + len(TIGHT_GROUPS)
+    assert sum(sim.num_envs for sim in racing) == 80 and {sim.num_envs for sim in racing} == {8}
+    for plain, race in zip(randomised, racing[: len(RANDOMISED_GROUPS)], strict=True):
+        assert plain._bank.specs == race._bank.specs  # the same tracks for the same seed
+    for sim in racing[len(RANDOMISED_GROUPS):]:
+        for spec in sim._bank.specs:
+            segments = parse_spec(spec)
+            assert all(4.0 <= s.inner_radius <= 6.0 and 90 <= abs(s.angle_deg) <= 180 for s in segments)
 
 
 def test_the_paper_set_up_is_one_simulator_and_an_unknown_one_is_refused():
