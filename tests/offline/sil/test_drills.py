@@ -48,7 +48,9 @@ def test_a_clean_run_finishes_and_is_the_same_every_time(tmp_path):
     assert [c.command for c in a.cycles] == [c.command for c in b.cycles]
     assert [c.detections for c in a.cycles] == [c.detections for c in b.cycles]
     assert [c.kobuki.age_s for c in a.cycles] == [c.kobuki.age_s for c in b.cycles]
-    assert np.array_equal(first.path, second.path)
+    # The path to rounding (1e-16 units seen under load): which packets the world hands over in one
+    # write while the driver holds its command follows the driver thread's timing.
+    np.testing.assert_allclose(first.path, second.path, rtol=0, atol=1e-12)
     assert first.handover_timeouts == 0
     # The robot really drove: forward at the policy's 0.5 units/s (after the acceleration limit),
     # steering from the L start toward the centre line.
