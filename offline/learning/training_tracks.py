@@ -3,8 +3,8 @@
 TrainingSettings.tracks chooses: "paper" is one simulator of the paper's training (every robot drives
 two random paper segments per episode); "randomised" splits the robots over eight simulators that
 each change a few things at a time (tracks, camera, detection noise, dropout, width); "racing" is
-"randomised" with two more groups of tight bends (inner radii 4-6), where a racing policy must learn
-to slow down.
+"randomised" with two more groups of tight bends (inner radii 4-6), where a policy learns the line
+of a bend that the randomised groups rarely hold.
 """
 
 from __future__ import annotations
