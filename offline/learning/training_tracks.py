@@ -48,6 +48,23 @@ def random_tight_specs(rng: np.random.Generator, count: int) -> list[str]:
     return specs
 
 
+def random_bend_specs(rng: np.random.Generator, count: int) -> list[str]:
+    """Tracks of one tight bend after a 5-pair straight, inner radius 4..6: in turn an S of two opposite
+    turns of 45..90 degrees, then a single turn of 90..180 degrees with a 6-pair straight after it,
+    either way. Unlike random_tight_specs (two tight turns in a row, no lead-in) a policy that holds
+    the line of a tight bend finishes them."""
+    specs = []
+    for i in range(count):
+        sign, radius = int(rng.choice([-1, 1])), float(np.round(rng.uniform(4.0, 6.0), 1))
+        if i % 2 == 0:
+            angle = sign * int(rng.integers(3, 7)) * 15
+            specs.append(f"0x5,{angle}@{radius:g},{-angle}@{radius:g}")
+        else:
+            angle = sign * int(rng.integers(6, 13)) * 15
+            specs.append(f"0x5,{angle}@{radius:g},0x6")
+    return specs
+
+
 def random_chain_specs(rng: np.random.Generator, count: int, segments: int = 6) -> list[str]:
     """Long tracks of the paper's segments (turns of 0..90 degrees either way, radius 10), like the oval."""
     return [",".join(str(int(a)) for a in rng.choice(np.arange(-90, 91, 15), size=segments))

@@ -3,7 +3,8 @@
 Every `validate_every` episodes (and at the end) the greedy policy drives VALIDATION_GROUPS; the
 exported policy is the one with the best mean finish rate so far, a later one winning a tie
 (PolicySelection). The groups' tracks are unlike the evaluation's tables: their own seed, long chains
-of paper segments instead of the oval, random tight bends instead of the named S-bends and hairpins.
+of paper segments instead of the oval, random tight S-bends and single bends instead of the named S-bends
+and hairpins.
 With `validation_patience` K > 0 a run stops once K validations in a row have not beaten a best of at
 least `early_stop_min_score` (PolicySelection.stale).
 """
@@ -17,7 +18,7 @@ import numpy as np
 from torch import nn
 
 from offline.learning.agents import Agent
-from offline.learning.training_tracks import random_chain_specs, random_tight_specs, random_track_specs
+from offline.learning.training_tracks import random_bend_specs, random_chain_specs, random_track_specs
 from offline.world.camera import camera_model
 from offline.world.sim import BatchSim
 from offline.world.track import TWO_SEGMENT_SPECS
@@ -30,7 +31,7 @@ VALIDATION_GROUPS = (
     ("dropout 0.3", "paper", "paper", 0.0, 0.3, 2.0, None, "ideal"),
     ("width 1.5", "other", "paper", 0.0, 0.0, 1.5, None, "ideal"),
     ("d435, noise 0.05, dropout 0.2", "paper", "d435", 0.05, 0.2, 2.0, None, "ideal"),
-    ("tight bends", "tight", "paper", 0.0, 0.0, 2.0, None, "ideal"),
+    ("tight bends", "bends", "paper", 0.0, 0.0, 2.0, None, "ideal"),
     ("width 1.5, track noise", "paper", "paper", 0.0, 0.0, 1.5, True, "ideal"),
     ("random conditions", "paper", "paper", 0.0, 0.0, 2.0, None, "random"),
 )
@@ -49,7 +50,7 @@ def make_validation_sims(noise: bool, finish: str = "seen") -> list[BatchSim]:
         specs = {"chains": random_chain_specs(rng, VALIDATION_ROBOTS),
                  "other": random_track_specs(rng, VALIDATION_ROBOTS),
                  "paper": list(rng.choice(TWO_SEGMENT_SPECS, VALIDATION_ROBOTS)),
-                 "tight": random_tight_specs(rng, VALIDATION_ROBOTS)}[tracks]
+                 "bends": random_bend_specs(rng, VALIDATION_ROBOTS)}[tracks]
         model = replace(camera_model(camera), noise_per_unit=noise_per_unit, dropout=dropout)
         sims.append(BatchSim(VALIDATION_ROBOTS, tracks=specs, starts=["L", "C", "R"],
                              track_noise=noise if track_noise is None else track_noise, camera=model,

@@ -74,8 +74,17 @@ def test_the_stress_groups_see_their_own_worlds_whatever_the_run_trains_on():
     assert not groups["long chains"][0].track_noise
     assert groups["random conditions"][0]._dynamics is not None  # the random world: limiter, latency, ...
     assert groups["long chains"][0]._dynamics is None  # the ideal world
-    for spec in groups["tight bends"][0].track_specs:
-        for part in spec.split(","):
-            angle, rest = part.split("@")
-            radius, pairs = rest.split("x")
-            assert 90 <= abs(int(angle)) <= 180 and 4.0 <= float(radius) <= 6.0 and 6 <= int(pairs) <= 12
+    bends_sim = groups["tight bends"][0]
+    bends_sim.reset(seed=0)
+    bends = bends_sim.track_specs  # robot i drives the group's track i
+    for spec in bends:  # a 5-pair lead-in, then an S of 45-90 degrees or one turn of 90-180 degrees
+        lead_in, *turns = spec.split(",")
+        assert lead_in == "0x5"
+        angles = [int(part.split("@")[0]) for part in turns if "@" in part]
+        radii = {float(part.split("@")[1]) for part in turns if "@" in part}
+        assert len(radii) == 1 and 4.0 <= radii.pop() <= 6.0
+        if len(angles) == 2:
+            assert angles[0] == -angles[1] and 45 <= abs(angles[0]) <= 90
+        else:
+            assert len(angles) == 1 and 90 <= abs(angles[0]) <= 180 and turns[-1] == "0x6"
+    assert sum(len(spec.split(",")) == 3 and spec.endswith("0x6") for spec in bends) == len(bends) // 2
