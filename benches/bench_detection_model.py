@@ -171,7 +171,8 @@ def measure_glare_by_id(frames: int, seed: int = 0, ids=range(GLARE_IDS)) -> lis
     found = np.zeros(len(ids))
     samples = [dataclasses.replace(IDEAL_SAMPLE, name="measure", exposure_ms=REFERENCE_EXPOSURE_MS,
                                    light=signal, read_noise=READ_NOISE) for signal, _ in GLARE_ID_POINTS]
-    formations = [ImageFormation(sample, D435_640X480, seed=n) for n, sample in enumerate(samples)]
+    formations = [ImageFormation(sample, D435_640X480, seed=n, highlight_shift=(0.0, 0.0))  # one room
+                  for n, sample in enumerate(samples)]
     for n, marker_id in enumerate(ids):
         for k in range(frames):
             distance, bearing = rng.uniform(1.5, 6.0), math.radians(rng.uniform(-17.0, 17.0))

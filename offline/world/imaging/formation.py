@@ -15,7 +15,7 @@ conditions (offline/world/conditions.py ConditionSample), in this order:
    lights (a direction fixed per marker, within GLARE_SPREAD_DEG of its normal; a Gaussian lobe of
    GLARE_LOBE_DEG around it), a Gaussian spot whose peak is g = ``glare`` x facing^2 x lobe of a white
    pad's light, facing the cosine between the pad's normal and the line of sight (:func:`pad_glare`,
-   the rule the simulator's camera applies too);
+   the rule the simulator's camera applies too), at a place on the pad per id and episode (the room's);
 3. exposure: the signal in grey levels is ``255 * light * gain * exposure_ms / REFERENCE_EXPOSURE_MS``
    times that (a white pad in the lab's light at the reference exposure and gain 1 is full white, as
    the renderer draws it);
@@ -103,11 +103,12 @@ class ImageFormation:
     """One episode's camera: the conditions' light, exposure, gain, glare, lens and noise.
 
     ``sample`` is a ConditionSample (offline/world/conditions.py); ``intrinsics`` the calibration the
-    detector uses (its distortion is applied when sample.lens_distortion); ``seed`` seeds the noise.
-    Render frames with a renderer built on :attr:`render_intrinsics` and :meth:`render`.
+    detector uses (its distortion is applied when sample.lens_distortion); ``seed`` seeds the noise and
+    the glare highlights' places (``highlight_shift``, two fractions in [0, 1) that shift every id's
+    place on its pad; given, they fix the room). Render frames with a renderer built on :attr:`render_intrinsics` and :meth:`render`.
     """
 
-    def __init__(self, sample, intrinsics: Intrinsics, *, seed: int = 0):
+    def __init__(self, sample, intrinsics: Intrinsics, *, seed: int = 0, highlight_shift=None):
         self.sample = sample
         self.intrinsics = intrinsics
         self.seed = int(seed)
@@ -125,6 +126,11 @@ class ImageFormation:
         self._noise_std_of_grey = np.sqrt(shot + self.read_std**2).astype(np.float32).reshape(1, 256)
         bank_shape = (intrinsics.height + _BANK_MARGIN, intrinsics.width + _BANK_MARGIN)
         self._bank = np.random.default_rng(self.seed).standard_normal(bank_shape, dtype=np.float32)
+        # Where on each pad the glare highlight sits is the room's: drawn per episode (from the seed),
+        # as the simulator ranks the pads glare takes per episode (detection_model.pad_rank).
+        if highlight_shift is None:
+            highlight_shift = np.random.default_rng([self.seed, 2]).random(2)
+        self.highlight_shift = tuple(float(x) for x in highlight_shift)
 
     @property
     def is_identity(self) -> bool:
@@ -191,8 +197,10 @@ class ImageFormation:
         h, w = signal.shape
         for j, (px, py) in zip(lit, at.reshape(-1, 2), strict=True):
             pad_px = cam.fx * renderer.pad_size_units / centres[j, 2]
-            # Where on the pad the highlight sits: fixed per marker id, within the middle of the pad.
-            u, v = math.modf(m.ids[j] * 0.6180339)[0] - 0.5, math.modf(m.ids[j] * 0.4142135)[0] - 0.5
+            # Where on the pad the highlight sits: per marker id and episode, within the middle of the pad.
+            shift_u, shift_v = self.highlight_shift
+            u = math.modf(m.ids[j] * 0.6180339 + shift_u)[0] - 0.5
+            v = math.modf(m.ids[j] * 0.4142135 + shift_v)[0] - 0.5
             cx, cy = px + 0.5 * u * pad_px, py + 0.5 * v * pad_px
             sigma = max(GLARE_SIGMA_PADS * pad_px, 0.5)
             x0, x1 = max(int(cx - 3 * sigma), 0), min(int(cx + 3 * sigma) + 1, w)
