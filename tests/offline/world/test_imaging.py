@@ -185,3 +185,26 @@ def test_ideal_conditions_give_the_renderers_frame():
     assert formation.is_identity
     frame = formation.render(renderer, (0.0, 0.0, 0.0), 1.0, 1.0, 3)
     assert np.array_equal(frame, renderer.render_grey((0.0, 0.0, 0.0)))
+
+
+def test_where_the_highlight_sits_on_a_pad_is_the_episodes_room():
+    renderer = MarkerRenderer(one_marker(marker_id=0, x=1.5), D435_640X480)
+    bearing = math.radians(180 - 40)  # id 0's mirror direction, as above
+    pose = (1.5 + 1.2 * math.cos(bearing), 1.2 * math.sin(bearing), bearing - math.pi)
+
+    def highlight(**room):
+        formation = ImageFormation(sample(exposure_ms=12.0, glare=0.8), D435_640X480, **room)
+        formation.noisy = False
+        grey = renderer.render_grey(pose)
+        lit = formation.expose(grey, renderer, pose).astype(int)
+        formation.sample = dataclasses.replace(formation.sample, glare=0.0)
+        spot = lit - formation.expose(grey, renderer, pose)
+        return np.unravel_index(np.argmax(spot), spot.shape), formation.highlight_shift
+
+    first, shift = highlight(seed=1)
+    assert highlight(seed=1) == (first, shift)  # a run's seed is its room
+    assert all(0.0 <= x < 1.0 for x in shift)
+    others = {highlight(seed=s)[0] for s in range(2, 8)}
+    assert len(others | {first}) >= 5  # other runs, other places on the pad
+    assert highlight(seed=1, highlight_shift=(0.0, 0.0))[1] == (0.0, 0.0)
+    assert highlight(seed=1, highlight_shift=(0.0, 0.0))[0] == highlight(seed=2, highlight_shift=(0.0, 0.0))[0]
