@@ -105,7 +105,8 @@ class ImageFormation:
     ``sample`` is a ConditionSample (offline/world/conditions.py); ``intrinsics`` the calibration the
     detector uses (its distortion is applied when sample.lens_distortion); ``seed`` seeds the noise and
     the glare highlights' places (``highlight_shift``, two fractions in [0, 1) that shift every id's
-    place on its pad; given, they fix the room). Render frames with a renderer built on :attr:`render_intrinsics` and :meth:`render`.
+    place on its pad; given, they fix the room). Render frames with a renderer built on
+    :attr:`render_intrinsics` and :meth:`render`.
     """
 
     def __init__(self, sample, intrinsics: Intrinsics, *, seed: int = 0, highlight_shift=None):

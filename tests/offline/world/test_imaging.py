@@ -207,4 +207,5 @@ def test_where_the_highlight_sits_on_a_pad_is_the_episodes_room():
     others = {highlight(seed=s)[0] for s in range(2, 8)}
     assert len(others | {first}) >= 5  # other runs, other places on the pad
     assert highlight(seed=1, highlight_shift=(0.0, 0.0))[1] == (0.0, 0.0)
-    assert highlight(seed=1, highlight_shift=(0.0, 0.0))[0] == highlight(seed=2, highlight_shift=(0.0, 0.0))[0]
+    one_room = (0.0, 0.0)
+    assert highlight(seed=1, highlight_shift=one_room)[0] == highlight(seed=2, highlight_shift=one_room)[0]
