@@ -48,6 +48,11 @@ class TD3Config(TrainingSettings):
     caps_spatial: float = 0.0  # weight of |pi(s) - pi(s + noise)| in the actor loss
     caps_sigma: float = 0.05  # std of the spatial CAPS observation noise, track units
     grad_clip_norm: float = 0.0  # 0: no clipping
+    # Weight of mean(z^2), z the actor's pre-tanh outputs, in the actor loss. Without it an action the
+    # critic always wants more of (a racing speed) drives z far past the tanh's knee, where its gradient
+    # vanishes (tanh'(5) = 2e-4) and the policy can no longer learn to brake. 0.01 holds z near 2-3
+    # (tanh 0.96-0.99) at the cap. As the original SAC code's 1e-3 * mean(mu^2) on its pre-tanh mean.
+    preactivation_penalty: float = 0.0
 
 
 FAST = TD3Config(
@@ -80,6 +85,7 @@ PRESETS: dict[str, TD3Config] = {
         progress_weight=2.0,
         smoothness_penalty=0.02,
         failure_penalty=0.5,
+        preactivation_penalty=0.01,
     ),
 }
 
@@ -104,12 +110,23 @@ class Actor(nn.Module):
             self.register_buffer("mirror_sign", torch.tensor([-1.0, 1.0]))
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.squash(self.preactivation(obs))
+
+    def preactivation(self, obs: torch.Tensor) -> torch.Tensor:
+        """The network's outputs before the tanh: (batch, width), mirror symmetric (2, batch, width),
+        the observation and its mirror image."""
         if self.mirror_symmetric:  # both views in one pass: (2, batch, 12)
-            both = torch.tanh(self.net(self.scaler(torch.stack([obs, mirror_obs(obs)]))))
+            return self.net(self.scaler(torch.stack([obs, mirror_obs(obs)])))
+        return self.net(self.scaler(obs))
+
+    def squash(self, preactivation: torch.Tensor) -> torch.Tensor:
+        """Pre-tanh outputs -> the normalised action (batch, width)."""
+        if self.mirror_symmetric:
+            both = torch.tanh(preactivation)
             if self.width == 1:
                 return 0.5 * (both[0] - both[1])
             return 0.5 * (both[0] + self.mirror_sign * both[1])
-        return torch.tanh(self.net(self.scaler(obs)))
+        return torch.tanh(preactivation)
 
 
 class TwinCritic(nn.Module):
@@ -221,17 +238,20 @@ class TD3Agent(Agent):
         return stats
 
     def _actor_loss(self, b: dict[str, torch.Tensor]) -> torch.Tensor:
-        """-Q1(s, pi(s)), plus the CAPS terms; the actor runs on s, and for CAPS on s' and s + noise, in
-        one pass."""
+        """-Q1(s, pi(s)), plus the CAPS terms and the pre-activation penalty; the actor runs on s, and for
+        CAPS on s' and s + noise, in one pass."""
         cfg = self.config
         views = [b["obs"]]
         if cfg.caps_temporal > 0:
             views.append(b["next_obs"])
         if cfg.caps_spatial > 0:
             views.append(b["obs"] + cfg.caps_sigma * self._randn(b["obs"]))
-        actions = self.actor(torch.cat(views)).split(len(b["obs"]))
+        preactivation = self.actor.preactivation(torch.cat(views))
+        actions = self.actor.squash(preactivation).split(len(b["obs"]))
         action = actions[0]
         actor_loss = -self.critics(b["obs"], action)[0].mean()
+        if cfg.preactivation_penalty > 0:
+            actor_loss = actor_loss + cfg.preactivation_penalty * (preactivation**2).mean()
         if cfg.caps_temporal > 0:
             actor_loss = actor_loss + cfg.caps_temporal * (action - actions[1]).abs().mean()
         if cfg.caps_spatial > 0:

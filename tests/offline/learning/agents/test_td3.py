@@ -10,6 +10,7 @@ import torch
 from toy_lane import OFFSETS, greedy_turns, train_on_lane
 
 from offline.learning.agents import td3
+from offline.learning.agents.networks import gradient_step
 
 
 def test_td3_paper_preset_is_the_paper():
@@ -40,3 +41,31 @@ def test_td3_learns_to_steer_back(mirror):
     # steer toward the lane: the sign opposite to the offset, and decisively
     assert np.all(np.sign(after) == -np.sign(OFFSETS)), after
     assert np.all(np.abs(after[[0, -1]]) > 0.5), after
+
+
+class _MoreSpeedCritic(torch.nn.Module):
+    """Both critics value only speed, more always better: Q = a_v."""
+
+    def forward(self, obs, action):
+        return action[:, 1].expand(2, -1)
+
+
+@pytest.mark.parametrize("penalty", [0.0, 0.01])
+def test_the_preactivation_penalty_keeps_a_saturated_speed_learnable(penalty):
+    config = replace(td3.PRESETS["race"], preactivation_penalty=penalty, actor_lr=1e-2)
+    agent = td3.TD3Agent(config, seed=0)
+    agent.critics = _MoreSpeedCritic()
+    with torch.no_grad():
+        agent.actor.net[-1].bias[1] = 6.0  # the speed far past the tanh's knee, as a trained racer's
+    obs = torch.as_tensor(np.random.default_rng(0).normal(0.0, 2.0, (256, 12)), dtype=torch.float32)
+    batch = {"obs": obs, "next_obs": obs + 0.1}
+    for _ in range(300):
+        gradient_step(agent.actor_optimizer, agent._actor_loss(batch), agent.actor.parameters(), 0.0)
+    with torch.no_grad():
+        speed_z = agent.actor.preactivation(obs)[..., 1]
+        speed = agent.actor(obs)[:, 1]
+    if penalty == 0.0:
+        assert speed_z.mean() > 5.5  # the critic's pull keeps it saturated: tanh' about 1e-5
+    else:
+        assert 1.5 < speed_z.mean() < 3.5  # back where a critic that wants less speed can move it
+        assert speed.min() > 0.9  # and still close to the cap
