@@ -80,7 +80,8 @@ def sil_row(r: dict) -> dict[str, dict]:
 def sil_table(files: dict, paper_names: dict, paper_real: dict) -> list[str]:
     rows = ["| policy | world | conditions | runs | left / straight / right / total Finish % (SIL) | "
             "AVG Distance % total (log) | simulator, same episodes: total Finish % | gap, points "
-            "(per track, total) | speed-up (virtual / wall), load | hand-over timeouts (runs with one) | "
+            "(per track, total [95 % CI]) | speed-up (virtual / wall), load | "
+            "hand-over timeouts (runs with one) | "
             "paper, real robot at 0.5 speed: Finish % left / straight / right / total |",
             "|---|---|---|---|---|---|---|---|---|---|---|"]
     names = [k for k in files if k.startswith("sil-")]
@@ -95,6 +96,8 @@ def sil_table(files: dict, paper_names: dict, paper_real: dict) -> list[str]:
                 gaps = ", ".join(f"{by[t]['sil_finish_pct'] - by[t]['sim_finish_pct']:+.1f}"
                                  for t in TRACKS if t in by)
                 total = by.get("all", {})
+                if total.get("gap_ci95_points"):  # the total's 95 % interval (files made since 0.7.0)
+                    gaps += " [{:+.1f}, {:+.1f}]".format(*total["gap_ci95_points"])
                 paper = paper_real.get(paper_names.get(policy, ""))
                 paper_cell = " / ".join(f"{v:.1f}" for v in paper[0]) if paper else ""
                 load = r["generated"]["load_average_start"][0]

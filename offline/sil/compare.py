@@ -5,17 +5,24 @@ under the finish rule "line" both sides' mean lap time over their finished runs.
 
 SIL's distance is given twice: from the field log (as `racer report` measures it: the marker pairs the
 robot estimates it passed) and from the true pose (pair midpoints passed, the simulator's own measure).
+
+The gap in Finish % (SIL minus simulator, points) comes with its 95 % confidence interval: both sides
+drive the same episodes, so the interval is a percentile bootstrap of the per-run differences (each run
++100, 0 or -100 points; scipy.stats.bootstrap, 10 000 resamples, seeded). 90 runs resolve a gap of a
+few runs to about +/-5 points.
 """
 
 from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from offline.sil.session import SilResult
 from offline.tools.report import ALL
 from onboard.daemon.speeds import episode_cycles
 
-COMPARISON_HEADER = ["Track", "Runs", "SIL Finish %", "Sim Finish %", "Gap (points)",
+COMPARISON_HEADER = ["Track", "Runs", "SIL Finish %", "Sim Finish %", "Gap (points)", "Gap 95 % CI",
                      "SIL AVG Distance % (log)", "SIL AVG Distance % (true pose)", "Sim AVG Distance %",
                      "SIL lap s (true)", "Sim lap s"]
 
@@ -36,12 +43,15 @@ def compare_with_simulator(policy: str, results: list[SilResult], *, noise: bool
                              speed_scale=speed_scale, finish=finish)
     rows = []
     for track in [*dict.fromkeys(r.spec for r in results), ALL]:
-        theirs = evaluate.summarise([r for r in sim if track == ALL or r["track"] == track])
-        ours = [r for r in results if track == ALL or r.spec == track]
+        pairs = [(ours, theirs) for ours, theirs in zip(results, sim, strict=True)
+                 if track == ALL or ours.spec == track]
+        ours = [r for r, _ in pairs]
+        theirs = evaluate.summarise([r for _, r in pairs])
         rows.append({
             "track": track, "runs": theirs["episodes"],
             "sil_finish_pct": _pct_of(sum(r.finished for r in ours), len(ours)),
             "sim_finish_pct": round(theirs["finish_pct"], 2),
+            "gap_ci95_points": _gap_interval([100.0 * (a.finished - b["finished"]) for a, b in pairs]),
             "sil_avg_distance_pct_log": _logged_distance_pct(ours),
             "sil_avg_distance_pct_true": _pct_of(sum(r.progress for r in ours), len(ours)),
             "sim_avg_distance_pct": round(theirs["avg_distance_pct"], 2),
@@ -59,6 +69,18 @@ def _lap_times(ours: list[SilResult], theirs: list[dict]) -> dict:
 
     return {"sil_lap_time_s": mean(r.lap_time_s for r in ours if r.finished),
             "sim_lap_time_s": mean(r["lap_time_s"] for r in theirs if r["finished"])}
+
+
+def _gap_interval(differences: list[float]) -> list[float]:
+    """The 95 % percentile-bootstrap interval [low, high] of the mean per-run difference, points."""
+    from scipy.stats import bootstrap
+
+    d = np.asarray(differences, dtype=float)
+    if len(d) < 2 or np.all(d == d[0]):  # nothing to resample: the interval is the value itself
+        return [round(float(d.mean()), 2)] * 2
+    found = bootstrap((d,), np.mean, method="percentile", n_resamples=10_000,
+                      random_state=np.random.default_rng(0), vectorized=True).confidence_interval
+    return [round(float(found.low), 2), round(float(found.high), 2)]
 
 
 def _pct_of(total: float, count: int) -> float:
@@ -81,8 +103,12 @@ def comparison_table(rows: list[dict]) -> tuple[list[str], list[list[str]]]:
     def pct(value: float | None) -> str:
         return "-" if value is None else f"{value:.2f}"
 
+    def interval(value: list[float] | None) -> str:
+        return "-" if value is None else f"[{value[0]:+.2f}, {value[1]:+.2f}]"
+
     body = [[r["track"], str(r["runs"]), pct(r["sil_finish_pct"]), pct(r["sim_finish_pct"]),
-             f"{r['sil_finish_pct'] - r['sim_finish_pct']:+.2f}", pct(r["sil_avg_distance_pct_log"]),
+             f"{r['sil_finish_pct'] - r['sim_finish_pct']:+.2f}", interval(r.get("gap_ci95_points")),
+             pct(r["sil_avg_distance_pct_log"]),
              pct(r["sil_avg_distance_pct_true"]), pct(r["sim_avg_distance_pct"]),
              pct(r.get("sil_lap_time_s")), pct(r.get("sim_lap_time_s"))] for r in rows]
     return COMPARISON_HEADER, body

@@ -25,6 +25,19 @@ def test_the_same_episodes_in_the_simulator_a_row_per_track_and_the_total():
     assert [r["sil_avg_distance_pct_true"] for r in rows] == [75.0, 100.0, 83.33]
     assert all(r["sil_avg_distance_pct_log"] is None for r in rows)  # no field logs
     assert all(r["sim_finish_pct"] == 100.0 for r in rows)  # pursuit finishes short straights
+    assert rows[0]["gap_ci95_points"][0] == -100.0 and rows[0]["gap_ci95_points"][1] == 0.0
+    assert rows[1]["gap_ci95_points"] == [0.0, 0.0]  # both sides finished the one run
+
+
+def test_the_gaps_interval_is_a_bootstrap_of_the_paired_runs():
+    from offline.sil.compare import _gap_interval
+
+    five_lost = [0.0] * 85 + [-100.0] * 5  # 90 paired runs, SIL lost 5 the simulator finished
+    low, high = _gap_interval(five_lost)
+    assert low < -5.56 < high and high < 0.0  # the gap is real: the interval excludes 0
+    assert -12.5 < low < -9.0  # and about +/-5 points wide, as the binomial standard error says
+    mixed = [0.0] * 84 + [-100.0] * 4 + [100.0] * 2
+    assert _gap_interval(mixed)[0] < 0.0 < _gap_interval(mixed)[1]  # -2.2 points: not told from 0
 
 
 def test_the_comparison_table_shows_the_gap_in_points():
@@ -32,7 +45,9 @@ def test_the_comparison_table_shows_the_gap_in_points():
            "sil_avg_distance_pct_log": None, "sil_avg_distance_pct_true": 98.5, "sim_avg_distance_pct": 99.25}
     header, body = comparison_table([row])
     assert header == COMPARISON_HEADER and len(header) == len(body[0])
-    assert body == [["left", "30", "96.67", "100.00", "-3.33", "-", "98.50", "99.25", "-", "-"]]
+    assert body == [["left", "30", "96.67", "100.00", "-3.33", "-", "-", "98.50", "99.25", "-", "-"]]
+    row["gap_ci95_points"] = [-10.0, 0.0]
+    assert comparison_table([row])[1][0][5] == "[-10.00, +0.00]"
 
 
 def test_to_the_finish_line_both_sides_give_their_mean_lap_time():
