@@ -215,21 +215,26 @@ def compare_in(logs: Path, argv: list[str]) -> None:
     from types import SimpleNamespace
 
     from offline.sil.compare import compare_with_simulator, comparison_table
+    from offline.sil.laps import finish_rule_for
     from offline.tools import report
+    from onboard.control.policy import load_policy
 
     runs = json.loads((logs / "sil-summary.json").read_text())
     results = [SimpleNamespace(spec=r["spec"], start=r["start"], finished=r["finished"],
-                               progress=r["progress"], log_path=Path(r["log"]) if r["log"] else None)
+                               progress=r["progress"], log_path=Path(r["log"]) if r["log"] else None,
+                               lap_time_s=r.get("lap_time_s"))
                for r in runs]
 
-    def option(name: str, default: str) -> str:
+    def option(name: str, default: str | None) -> str | None:
         return argv[argv.index(name) + 1] if name in argv else default
 
+    # The simulator drives to the SIL runs' own finish line: a racing policy's by default, as racer sil.
+    finish = finish_rule_for(load_policy(argv[1]), option("--finish", None))
     rows = compare_with_simulator(argv[1], results, noise="--noise" in argv,
                                   camera=option("--camera", "d435"), seed=int(option("--seed", "0")),
                                   max_cycles=int(option("--max-cycles", "0")) or None,
                                   conditions=option("--conditions", "ideal"),
-                                  speed_scale=float(option("--speed-scale", "1")))
+                                  speed_scale=float(option("--speed-scale", "1")), finish=finish)
     (logs / "sim-comparison.json").write_text(json.dumps(rows, indent=2) + "\n")
     print(report.text_table(*comparison_table(rows)))
 
