@@ -38,27 +38,19 @@ FORMAT_VERSION = 1
 
 def clean(value: Any, digits: int = 6) -> Any:
     """JSON-ready: records to objects, numpy values to Python, floats rounded, non-finite floats to None."""
-    kind = type(value)  # the exact built-in types first: a cycle line holds about a hundred values
-    if kind is float:
+    # The plain values first: a cycle line holds about a hundred of them and few records.
+    if isinstance(value, float):
         return round(value, digits) if math.isfinite(value) else None
-    if kind is int or kind is str or kind is bool or value is None:
+    if isinstance(value, bool | str | int) or value is None:
         return value
-    if kind is dict:
+    if isinstance(value, dict):
         return {str(k): clean(v, digits) for k, v in value.items()}
-    if kind is list or kind is tuple:
+    if isinstance(value, list | tuple):
         return [clean(v, digits) for v in value]
     if is_dataclass(value) and not isinstance(value, type):
         return {f.name: clean(getattr(value, f.name), digits) for f in fields(value)}  # in field order
     if hasattr(value, "tolist"):  # numpy array or scalar
         return clean(value.tolist(), digits)
-    if isinstance(value, dict):
-        return {str(k): clean(v, digits) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [clean(v, digits) for v in value]
-    if isinstance(value, bool | str | int):
-        return value
-    if isinstance(value, float):
-        return round(value, digits) if math.isfinite(value) else None
     return str(value)
 
 
